@@ -1,0 +1,47 @@
+"""The key-expression scheme, in one place.
+
+    fleet/<fleet_id>/<sysid>/<stream>    per-vehicle streams
+    fleet/<fleet_id>/all/<stream>        fleet-wide streams
+
+Streams: ``state`` (physics -> vehicle), ``actuator`` (vehicle -> physics),
+``position`` (vehicle -> fleet, from <sysid> = sender), ``telemetry``
+(vehicle -> recorder), and fleet-wide ``leader`` and ``fence``.
+"""
+
+from __future__ import annotations
+
+STATE = "state"
+ACTUATOR = "actuator"
+POSITION = "position"
+TELEMETRY = "telemetry"
+LEADER = "leader"
+FENCE = "fence"
+
+
+def vehicle_key(fleet_id: str, sysid: int, stream: str) -> str:
+    return f"fleet/{fleet_id}/{sysid}/{stream}"
+
+
+def fleet_key(fleet_id: str, stream: str) -> str:
+    return f"fleet/{fleet_id}/all/{stream}"
+
+
+def every_vehicle(fleet_id: str, stream: str) -> str:
+    """Key expression matching ``stream`` from or to every vehicle."""
+    return f"fleet/{fleet_id}/*/{stream}"
+
+
+def key_matches(key_expr: str, key: str) -> bool:
+    """Zenoh-style match: ``*`` is one chunk, ``**`` any number of chunks."""
+    return _match(key_expr.split("/"), key.split("/"))
+
+
+def _match(pattern: list[str], chunks: list[str]) -> bool:
+    if not pattern:
+        return not chunks
+    head = pattern[0]
+    if head == "**":
+        return any(_match(pattern[1:], chunks[i:]) for i in range(len(chunks) + 1))
+    if not chunks:
+        return False
+    return (head == "*" or head == chunks[0]) and _match(pattern[1:], chunks[1:])

@@ -1,0 +1,91 @@
+"""Typed messages the nodes exchange; every one is stamped with sim time.
+
+Frames: x, y horizontal in the scenario frame, z = altitude up; angles in rad.
+The Zenoh transport maps each onto a MAVLink 2 message; in memory they travel
+as they are.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True, slots=True)
+class UsvStateMsg:
+    """Physics -> one USV: hull-centre pose and body velocities."""
+
+    sysid: int
+    time_s: float
+    x_m: float
+    y_m: float
+    yaw_rad: float
+    surge_m_s: float
+    sway_m_s: float
+    yaw_rate_rad_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class UavStateMsg:
+    """Physics -> the UAV: position, velocity, ZYX Euler angles and their rates."""
+
+    sysid: int
+    time_s: float
+    position_m: tuple[float, float, float]
+    velocity_m_s: tuple[float, float, float]
+    attitude_rad: tuple[float, float, float]
+    attitude_rate_rad_s: tuple[float, float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class ActuatorCommand:
+    """Vehicle -> physics: quantized actuator values (USV: surge N, yaw N m;
+    UAV: thrust N, roll/pitch/yaw torque N m)."""
+
+    sysid: int
+    time_s: float
+    values: tuple[float, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class PositionBroadcast:
+    """Vehicle -> fleet: its controlled point (USV hand point), quantized."""
+
+    sysid: int
+    time_s: float
+    x_m: float
+    y_m: float
+    z_m: float
+
+
+@dataclass(frozen=True, slots=True)
+class LeaderSetpoint:
+    """GCS -> pinned vehicles: the virtual leader at ``time_s``."""
+
+    time_s: float
+    position_m: tuple[float, float]
+    velocity_m_s: tuple[float, float]
+    acceleration_m_s2: tuple[float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class ObstacleSet:
+    """GCS -> fleet: the circular exclusion zones (centres) now in force."""
+
+    time_s: float
+    centres_m: tuple[tuple[float, float], ...]
+
+
+@dataclass(frozen=True, slots=True)
+class ControllerTelemetry:
+    """Vehicle -> recorder: what the controller computed at ``time_s``."""
+
+    sysid: int
+    time_s: float
+    command_raw: tuple[float, ...]
+    command_quantized: tuple[float, ...]
+    velocity_command_m_s: tuple[float, float]
+
+
+Message = (
+    UsvStateMsg | UavStateMsg | ActuatorCommand | PositionBroadcast | LeaderSetpoint | ObstacleSet | ControllerTelemetry
+)

@@ -1,0 +1,97 @@
+"""The physics node: owns the clock, integrates every vehicle, publishes states.
+
+Each :meth:`step` applies the newest actuator command of each vehicle (an
+actuator with no new command holds its last one, and the miss is counted),
+saturates it to the actuator limits, integrates one control period in
+``substeps`` RK4 steps, and returns the state messages stamped with the new time.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from comms import keys
+from comms.messages import ActuatorCommand, Message, UavStateMsg, UsvStateMsg
+from sim.integrators import rk4_step
+from sim.uav import UavParams, UavState, uav_derivative
+from sim.usv import UsvParams, UsvState, usv_derivative
+
+
+@dataclass(frozen=True, slots=True)
+class ActuatorLimits:
+    lower: tuple[float, ...]
+    upper: tuple[float, ...]
+
+    def clamp(self, values: tuple[float, ...]) -> tuple[float, ...]:
+        return tuple(min(hi, max(lo, v)) for v, lo, hi in zip(values, self.lower, self.upper))
+
+
+@dataclass(slots=True)
+class SimVehicle:
+    sysid: int
+    kind: str
+    state: tuple
+    params: UsvParams | UavParams
+    limits: ActuatorLimits
+    command: tuple[float, ...]
+    key: str
+    fresh: bool = False
+    missed_commands: int = 0
+
+
+class Physics:
+    def __init__(self, vehicles: list[SimVehicle], dt_s: float, substeps: int, fleet_id: str, t0_s: float = 0.0) -> None:
+        self.vehicles = {v.sysid: v for v in vehicles}
+        self.dt_s = dt_s
+        self.substeps = substeps
+        self.time_s = t0_s
+        self.tick = 0
+        self.fleet_id = fleet_id
+
+    def subscriptions(self) -> list[str]:
+        return [keys.every_vehicle(self.fleet_id, keys.ACTUATOR)]
+
+    def states(self) -> list[tuple[str, Message]]:
+        """State messages of every vehicle at the current time."""
+        return [(v.key, _state_message(v, self.time_s)) for v in self.vehicles.values()]
+
+    def step(self, inbox: list[Message]) -> list[tuple[str, Message]]:
+        for msg in inbox:
+            if isinstance(msg, ActuatorCommand):
+                v = self.vehicles.get(msg.sysid)
+                if v is not None and len(msg.values) == len(v.command):
+                    v.command = v.limits.clamp(msg.values)
+                    v.fresh = True
+        h = self.dt_s / self.substeps
+        for v in self.vehicles.values():
+            if not v.fresh:
+                v.missed_commands += 1
+            v.fresh = False
+            f = usv_derivative if v.kind == "usv" else uav_derivative
+            x = v.state
+            for k in range(self.substeps):
+                x = rk4_step(f, self.time_s + k * h, x, v.command, v.params, h)
+            v.state = x
+        self.tick += 1
+        self.time_s = self.tick * self.dt_s
+        return self.states()
+
+
+def _state_message(v: SimVehicle, t_s: float) -> Message:
+    s = v.state
+    if v.kind == "usv":
+        return UsvStateMsg(v.sysid, t_s, s[0], s[1], _wrap(s[2]), s[3], s[4], s[5])
+    return UavStateMsg(v.sysid, t_s, (s[0], s[1], s[2]), (s[3], s[4], s[5]), (s[6], s[7], s[8]), (s[9], s[10], s[11]))
+
+
+def _wrap(angle_rad: float) -> float:
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def initial_usv_state(x_m: float, y_m: float, yaw_rad: float) -> UsvState:
+    return UsvState(x_m, y_m, yaw_rad, 0.0, 0.0, 0.0)
+
+
+def initial_uav_state(x_m: float, y_m: float, z_m: float, yaw_rad: float) -> UavState:
+    return UavState(x_m, y_m, z_m, 0.0, 0.0, 0.0, 0.0, 0.0, yaw_rad, 0.0, 0.0, 0.0)
