@@ -1,0 +1,74 @@
+"""UAV thrust/attitude inner loop: force vector -> thrust + torques.
+
+Ordinary autopilot practice, not in the paper (project choice): the desired
+body z axis is the commanded force direction (tilt limited), thrust is the
+commanded force projected on the current body z axis, and a PD law on the
+Euler angles with the nominal inertia gives the torques that the 6-DOF physics
+integrates.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True, slots=True)
+class AttitudeGains:
+    natural_frequency_rad_s: float
+    damping_ratio: float
+    yaw_natural_frequency_rad_s: float
+    max_tilt_rad: float
+
+
+def wrap_angle_rad(angle_rad: float) -> float:
+    """Wrap to [-pi, pi)."""
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def desired_attitude(fx_n: float, fy_n: float, fz_n: float, yaw_rad: float,
+                     max_tilt_rad: float) -> tuple[float, float, tuple[float, float, float]]:
+    """(roll, pitch, realised force) for the commanded force at ``yaw_rad``.
+
+    The force is first tilt-limited: its vertical part is kept (at least a
+    small positive value) and its horizontal part shortened to max_tilt.
+
+    From eq. (4): u_a = R(phi, theta, psi) e3 u_p, so
+    sin(phi) = (fx sin psi - fy cos psi) / |f| and tan(theta) = (fx cos psi + fy sin psi) / fz.
+    """
+    fz = max(fz_n, 1e-6)
+    horizontal = math.hypot(fx_n, fy_n)
+    limit = fz * math.tan(max_tilt_rad)
+    if horizontal > limit:
+        scale = limit / horizontal
+        fx_n, fy_n = fx_n * scale, fy_n * scale
+    magnitude = math.sqrt(fx_n * fx_n + fy_n * fy_n + fz * fz)
+    cy, sy = math.cos(yaw_rad), math.sin(yaw_rad)
+    roll = math.asin(max(-1.0, min(1.0, (fx_n * sy - fy_n * cy) / magnitude)))
+    pitch = math.atan2(fx_n * cy + fy_n * sy, fz)
+    return roll, pitch, (fx_n, fy_n, fz)
+
+
+class ThrustAttitudeLoop:
+    def __init__(self, gains: AttitudeGains, inertia_kg_m2: tuple[float, float, float]) -> None:
+        self.g = gains
+        self.inertia_kg_m2 = inertia_kg_m2
+
+    def step(self, force_n: tuple[float, float, float], attitude_rad: tuple[float, float, float],
+             rates_rad_s: tuple[float, float, float], yaw_target_rad: float) -> tuple[float, float, float, float]:
+        """(thrust_n, roll_torque_n_m, pitch_torque_n_m, yaw_torque_n_m)."""
+        roll, pitch, yaw = attitude_rad
+        roll_d, pitch_d, (fx, fy, fz) = desired_attitude(force_n[0], force_n[1], force_n[2], yaw, self.g.max_tilt_rad)
+        cr, sr = math.cos(roll), math.sin(roll)
+        cp, sp = math.cos(pitch), math.sin(pitch)
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        body_z = (cr * sp * cy + sr * sy, cr * sp * sy - sr * cy, cp * cr)
+        thrust = max(0.0, fx * body_z[0] + fy * body_z[1] + fz * body_z[2])
+        w, z = self.g.natural_frequency_rad_s, self.g.damping_ratio
+        wy = self.g.yaw_natural_frequency_rad_s
+        jx, jy, jz = self.inertia_kg_m2
+        dr, dp, dy = rates_rad_s
+        t_roll = jx * (w * w * (roll_d - roll) - 2.0 * z * w * dr)
+        t_pitch = jy * (w * w * (pitch_d - pitch) - 2.0 * z * w * dp)
+        t_yaw = jz * (wy * wy * wrap_angle_rad(yaw_target_rad - yaw) - 2.0 * z * wy * dy)
+        return thrust, t_roll, t_pitch, t_yaw

@@ -1,0 +1,126 @@
+"""Kinematic level (eqs. 27-36): formation error, observer, potential field, guidance.
+
+One :class:`FormationGuidance` per vehicle. It knows only its own role (graph
+weights, offsets) and what messages told it: neighbours' positions, the leader
+setpoint, the obstacles.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from vehicles.observer import ExtendedStateObserver
+from vehicles.potential_field import field_sum
+
+
+@dataclass(frozen=True, slots=True)
+class Neighbour:
+    sysid: int
+    weight: float
+    offset_m: tuple[float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class FormationRole:
+    """A vehicle's place in the graph (the paper's a_ij, a_i0, p_id)."""
+
+    sysid: int
+    offset_m: tuple[float, float]
+    neighbours: tuple[Neighbour, ...]
+    leader_weight: float
+    avoids_collisions: bool
+    peers_to_avoid: tuple[int, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class GuidanceGains:
+    gain_m_s: tuple[float, float]
+    epsilon_m: float
+    observer_k1_per_s: float
+    observer_k2_per_s2: float
+
+
+@dataclass(frozen=True, slots=True)
+class AvoidanceRadii:
+    collision_lower_m: float
+    collision_upper_m: float
+    obstacle_lower_m: float
+    obstacle_upper_m: float
+    barrier_margin_m: float
+
+
+@dataclass(frozen=True, slots=True)
+class LeaderEstimate:
+    position_m: tuple[float, float]
+    velocity_m_s: tuple[float, float]
+
+
+class FormationGuidance:
+    def __init__(self, role: FormationRole, gains: GuidanceGains, radii: AvoidanceRadii) -> None:
+        self.role = role
+        self.gains = gains
+        self.radii = radii
+        self.observer = ExtendedStateObserver(gains.observer_k1_per_s, gains.observer_k2_per_s2)
+        self.positions: dict[int, tuple[float, float]] = {}
+        self.obstacles: list[tuple[float, float]] = []
+        self._active: tuple[int, ...] | None = None
+        self.last_error: tuple[float, float] = (0.0, 0.0)
+
+    def heard(self, sysid: int, x_m: float, y_m: float) -> None:
+        """Record a position broadcast (own broadcasts are ignored)."""
+        if sysid != self.role.sysid:
+            self.positions[sysid] = (x_m, y_m)
+
+    def step(self, p: tuple[float, float], v: tuple[float, float], leader: LeaderEstimate | None,
+             dt_s: float) -> tuple[float, float] | None:
+        """Velocity command (U_c, V_c) of eq. (35), or None with no one to follow yet."""
+        role = self.role
+        zx = zy = 0.0
+        degree = 0.0
+        active = []
+        for nb in role.neighbours:
+            pos = self.positions.get(nb.sysid)
+            if pos is None:
+                continue
+            active.append(nb.sysid)
+            dx_d = role.offset_m[0] - nb.offset_m[0]
+            dy_d = role.offset_m[1] - nb.offset_m[1]
+            zx += nb.weight * (p[0] - pos[0] - dx_d)
+            zy += nb.weight * (p[1] - pos[1] - dy_d)
+            degree += nb.weight
+        a0 = role.leader_weight if leader is not None else 0.0
+        if a0 > 0.0:
+            zx += a0 * (p[0] - leader.position_m[0] - role.offset_m[0])
+            zy += a0 * (p[1] - leader.position_m[1] - role.offset_m[1])
+            degree += a0
+        if degree <= 0.0:
+            return None
+        key = tuple(active) + ((0,) if a0 > 0.0 else ())
+        if key != self._active:
+            self.observer.reset((zx, zy))
+            self._active = key
+        lead_vx, lead_vy = (leader.velocity_m_s if a0 > 0.0 else (0.0, 0.0))
+        drive = (degree * v[0] - a0 * lead_vx, degree * v[1] - a0 * lead_vy)
+        rho_x, rho_y = self.observer.step((zx, zy), drive, dt_s)
+        fx, fy = self._field(p)
+        qx, qy = zx + fx, zy + fy
+        self.last_error = (zx, zy)
+        pi = math.sqrt(qx * qx + qy * qy + self.gains.epsilon_m ** 2)
+        kx, ky = self.gains.gain_m_s
+        return (
+            (-kx * qx / pi + a0 * lead_vx - rho_x) / degree,
+            (-ky * qy / pi + a0 * lead_vy - rho_y) / degree,
+        )
+
+    def _field(self, p: tuple[float, float]) -> tuple[float, float]:
+        """z_if of eq. (34): collision terms from peers, obstacle terms."""
+        r = self.radii
+        fx = fy = 0.0
+        if self.role.avoids_collisions:
+            peers = [self.positions[s] for s in self.role.peers_to_avoid if s in self.positions]
+            fx, fy = field_sum(p[0], p[1], peers, r.collision_lower_m, r.collision_upper_m, r.barrier_margin_m)
+            ox, oy = field_sum(p[0], p[1], self.obstacles, r.obstacle_lower_m, r.obstacle_upper_m, r.barrier_margin_m)
+            fx += ox
+            fy += oy
+        return fx, fy

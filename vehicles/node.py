@@ -1,0 +1,97 @@
+"""What every vehicle controller shares: inbox handling, broadcasts, output.
+
+A node's :meth:`step` takes the messages received since its last step and
+returns ``(key, message)`` pairs to publish. It acts on the newest state
+message; with none, it only files what it heard.
+"""
+
+from __future__ import annotations
+
+from comms import keys
+from comms.messages import (
+    ActuatorCommand,
+    ControllerTelemetry,
+    LeaderSetpoint,
+    Message,
+    ObstacleSet,
+    PositionBroadcast,
+)
+from comms.quantizer import quantize, quantize_all
+from vehicles.config import VehicleSetup
+from vehicles.formation import FormationGuidance, LeaderEstimate
+from vehicles.rbf import RbfFeatures
+from vehicles.velocity_loop import VelocityLoop
+
+
+class VehicleNode:
+    state_type: type = object
+
+    def __init__(self, setup: VehicleSetup, fleet_id: str) -> None:
+        self.setup = setup
+        sysid = setup.vehicle.sysid
+        self.sysid = sysid
+        self.guidance = FormationGuidance(setup.role, setup.guidance, setup.radii)
+        features = RbfFeatures(setup.rbf_centres_per_input, setup.rbf_input_span, setup.rbf_width)
+        self.velocity_loop = VelocityLoop(setup.controller, setup.sliding_mode, features,
+                                          setup.command_filter_time_constant_s)
+        self.leader: LeaderSetpoint | None = None
+        self.last_time_s: float | None = None
+        self.next_broadcast_s = -1.0
+        self.actuator_key = keys.vehicle_key(fleet_id, sysid, keys.ACTUATOR)
+        self.position_key = keys.vehicle_key(fleet_id, sysid, keys.POSITION)
+        self.telemetry_key = keys.vehicle_key(fleet_id, sysid, keys.TELEMETRY)
+
+    def subscriptions(self, fleet_id: str) -> list[str]:
+        """Key expressions this vehicle listens to."""
+        return [
+            keys.vehicle_key(fleet_id, self.sysid, keys.STATE),
+            keys.every_vehicle(fleet_id, keys.POSITION),
+            keys.fleet_key(fleet_id, keys.LEADER),
+            keys.fleet_key(fleet_id, keys.FENCE),
+        ]
+
+    def step(self, inbox: list[Message]) -> list[tuple[str, Message]]:
+        state = None
+        for msg in inbox:
+            if isinstance(msg, self.state_type):
+                state = msg
+            elif isinstance(msg, PositionBroadcast):
+                self.guidance.heard(msg.sysid, msg.x_m, msg.y_m)
+            elif isinstance(msg, LeaderSetpoint):
+                self.leader = msg
+            elif isinstance(msg, ObstacleSet):
+                self.guidance.obstacles = list(msg.centres_m)
+        if state is None:
+            return []
+        t = state.time_s
+        dt = self.setup.control_period_s if self.last_time_s is None else t - self.last_time_s
+        self.last_time_s = t
+        raw, velocity_command, position = self.control(state, dt)
+        quantized = quantize_all(raw, self.setup.actuator_steps)
+        out: list[tuple[str, Message]] = [
+            (self.actuator_key, ActuatorCommand(self.sysid, t, quantized)),
+            (self.telemetry_key, ControllerTelemetry(self.sysid, t, raw, quantized, velocity_command)),
+        ]
+        if t >= self.next_broadcast_s - 1e-9:
+            self.next_broadcast_s = t + self.setup.broadcast_period_s
+            step = self.setup.position_step_m
+            out.append((self.position_key, PositionBroadcast(
+                self.sysid, t, quantize(position[0], step), quantize(position[1], step), quantize(position[2], step),
+            )))
+        return out
+
+    def leader_at(self, time_s: float) -> LeaderEstimate | None:
+        """The last leader setpoint extrapolated to ``time_s`` (constant acceleration)."""
+        sp = self.leader
+        if sp is None:
+            return None
+        tau = time_s - sp.time_s
+        (px, py), (vx, vy), (ax, ay) = sp.position_m, sp.velocity_m_s, sp.acceleration_m_s2
+        return LeaderEstimate(
+            (px + vx * tau + 0.5 * ax * tau * tau, py + vy * tau + 0.5 * ay * tau * tau),
+            (vx + ax * tau, vy + ay * tau),
+        )
+
+    def control(self, state: object, dt_s: float) -> tuple[tuple[float, ...], tuple[float, float], tuple[float, float, float]]:
+        """(raw actuator command, velocity command, own controlled point) for one state."""
+        raise NotImplementedError

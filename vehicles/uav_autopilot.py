@@ -1,0 +1,35 @@
+"""The UAV autopilot: formation guidance and velocity loop in the horizontal plane,
+the adaptive altitude controller, and the thrust/attitude inner loop."""
+
+from __future__ import annotations
+
+from comms.messages import UavStateMsg
+from vehicles.altitude import AdaptiveAltitudeController
+from vehicles.attitude import ThrustAttitudeLoop
+from vehicles.config import VehicleSetup
+from vehicles.node import VehicleNode
+from vehicles.rbf import RbfFeatures
+
+
+class UavAutopilot(VehicleNode):
+    state_type = UavStateMsg
+
+    def __init__(self, setup: VehicleSetup, fleet_id: str) -> None:
+        super().__init__(setup, fleet_id)
+        features = RbfFeatures(setup.rbf_centres_per_input, setup.rbf_input_span, setup.rbf_width)
+        self.altitude = AdaptiveAltitudeController(setup.altitude, features, setup.uav_mass_kg, setup.gravity_m_s2)
+        self.inner_loop = ThrustAttitudeLoop(setup.attitude, setup.uav_inertia_kg_m2)
+
+    def control(self, state: UavStateMsg, dt_s: float):
+        s = self.setup
+        x, y, z = state.position_m
+        vx, vy, vz = state.velocity_m_s
+        command = self.guidance.step((x, y), (vx, vy), self.leader_at(state.time_s), dt_s)
+        if command is None:
+            fx = fy = 0.0
+            command = (0.0, 0.0)
+        else:
+            fx, fy = self.velocity_loop.step((vx, vy), command, 1.0 / s.uav_mass_kg, dt_s)
+        fz = self.altitude.step(z, vz, s.altitude_target_m, 0.0, 0.0, dt_s)
+        raw = self.inner_loop.step((fx, fy, fz), state.attitude_rad, state.attitude_rate_rad_s, s.yaw_target_rad)
+        return raw, command, (x, y, z)

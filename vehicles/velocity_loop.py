@@ -1,0 +1,32 @@
+"""Two-axis velocity loop: command filter + one sliding-mode controller per axis."""
+
+from __future__ import annotations
+
+from vehicles.command_filter import CommandFilter
+from vehicles.rbf import RbfFeatures
+from vehicles.sliding_mode import AdaptiveQuantizedSlidingMode, BaselineSlidingMode, SlidingModeGains
+
+CONTROLLERS = ("proposed", "baseline")
+
+
+class VelocityLoop:
+    def __init__(self, controller: str, gains: SlidingModeGains, features: RbfFeatures,
+                 filter_time_constant_s: float) -> None:
+        if controller == "proposed":
+            self.axes = (AdaptiveQuantizedSlidingMode(gains, features), AdaptiveQuantizedSlidingMode(gains, features))
+        elif controller == "baseline":
+            self.axes = (BaselineSlidingMode(gains), BaselineSlidingMode(gains))
+        else:
+            raise ValueError(f"unknown controller {controller!r}; expected one of {', '.join(CONTROLLERS)}")
+        self.filter = CommandFilter(filter_time_constant_s)
+        self.reference: tuple[float, float] = (0.0, 0.0)
+
+    def step(self, velocity: tuple[float, float], command: tuple[float, float], input_gain: float,
+             dt_s: float) -> tuple[float, float]:
+        """Virtual forces (N) along x and y for the measured horizontal velocity."""
+        (cx, cy), (rx, ry) = self.filter.step(command, dt_s)
+        self.reference = (cx, cy)
+        return (
+            self.axes[0].step(velocity[0], cx, rx, input_gain, dt_s),
+            self.axes[1].step(velocity[1], cy, ry, input_gain, dt_s),
+        )
