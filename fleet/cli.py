@@ -1,0 +1,29 @@
+"""The ``fleet`` command line: ``fleet run SCENARIO --out DIR`` and friends."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from fleet.errors import FleetError
+
+
+def main(argv: list[str] | None = None) -> int:
+    from fleet.commands import add_commands
+
+    parser = argparse.ArgumentParser(prog="fleet", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_commands(sub)
+    args = parser.parse_args(argv)
+    try:
+        return int(args.handler(args) or 0)
+    except FleetError as exc:
+        print(f"fleet: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("fleet: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,132 @@
+"""The in-memory fleet: every node in one process on a :class:`MemoryBus`, lockstep.
+
+One tick at sim time t_k: the GCS publishes; every vehicle drains what it has
+heard (so a neighbour's broadcast from tick k-1 is used at tick k, whatever the
+vehicles' order) and publishes its command, broadcast and telemetry; the
+recorder samples; the physics applies the commands and publishes the states at
+t_k+1.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from comms.bus import MemoryBus
+from comms.messages import Message
+from fleet import metrics
+from fleet.build import RunOptions, build_ground_control, build_physics, build_vehicle, leader_trajectory
+from fleet.scenario import Scenario
+from gcs.recorder import RecordedVehicle, Recorder
+
+ProgressCallback = Callable[[int, int], None]
+
+
+@dataclass(frozen=True, slots=True)
+class RunResult:
+    trajectory: dict[str, np.ndarray]
+    metrics: dict[str, Any]
+
+
+def _publish(bus: MemoryBus, out: list[tuple[str, Message]]) -> None:
+    for key, msg in out:
+        bus.publish(key, msg)
+
+
+def run_in_memory(scenario: Scenario, options: RunOptions, duration_s: float | None = None,
+                  progress: ProgressCallback | None = None) -> RunResult:
+    """Run the scenario and return its trajectory and metrics."""
+    duration_s = scenario.time.duration_s if duration_s is None else duration_s
+    bus = MemoryBus()
+    physics = build_physics(scenario, options)
+    physics_inbox = _subscribe_all(bus, physics.subscriptions())
+    gcs = build_ground_control(scenario, options)
+    vehicles = [build_vehicle(scenario, v.name, options) for v in scenario.vehicles]
+    inboxes = [_subscribe_all(bus, v.subscriptions(options.fleet_id)) for v in vehicles]
+    recorder = Recorder(
+        [RecordedVehicle(v.name, v.kind, v.sysid, tuple(v.formation_offset_m)) for v in scenario.vehicles],
+        leader_trajectory(scenario), scenario.known_model.usv_hand_point_distance_m, options.fleet_id,
+    )
+    recorder_inbox = _subscribe_all(bus, recorder.subscriptions())
+    ticks = int(round(duration_s / scenario.time.control_period_s)) + 1
+    report_every = max(1, ticks // 100)
+    _publish(bus, physics.states())
+    started = time.perf_counter()
+    for k in range(ticks):
+        t = physics.time_s
+        _publish(bus, gcs.step(t))
+        heard = [drain() for drain in inboxes]
+        for node, inbox in zip(vehicles, heard):
+            _publish(bus, node.step(inbox))
+        recorder.sample(t, recorder_inbox())
+        if k < ticks - 1:
+            _publish(bus, physics.step(physics_inbox()))
+        if progress is not None and (k % report_every == 0 or k == ticks - 1):
+            progress(k + 1, ticks)
+    wall_s = time.perf_counter() - started
+    traj = recorder.arrays()
+    traj.update(scenario_constants(scenario))
+    sim_time_s = float(traj["t_s"][-1] - traj["t_s"][0])
+    result = {
+        "scenario": scenario.name,
+        "controller": options.controller,
+        "gains": options.gains,
+        "quantization": options.quantization and scenario.quantization.enabled,
+        "quantization_step": quantization_steps(scenario, options),
+        "seed": options.seed,
+        "transport": "memory",
+        "sim_time_s": sim_time_s,
+        "wall_time_s": wall_s,
+        "realtime_factor": sim_time_s / wall_s if wall_s > 0 else None,
+        "control_rate_hz": scenario.time.control_rate_hz,
+        "ticks": ticks,
+        "messages_published": bus.published,
+        "lockstep_deadline_misses": sum(v.missed_commands for v in physics.vehicles.values()),
+        **metrics.safety_figures(traj, scenario.avoidance.collision_radius_lower_m,
+                                 scenario.avoidance.obstacle_radius_lower_m),
+        **metrics.formation_figures(traj, scenario.report.transient_s),
+        "altitude_error_final_m": metrics.altitude_error_final(traj),
+    }
+    return RunResult(traj, result)
+
+
+def _subscribe_all(bus: MemoryBus, key_exprs: list[str]) -> Callable[[], list[Message]]:
+    subs = [bus.subscribe(k) for k in key_exprs]
+    if len(subs) == 1:
+        return subs[0].drain
+
+    def drain() -> list[Message]:
+        out: list[Message] = []
+        for s in subs:
+            out.extend(s.drain())
+        return out
+
+    return drain
+
+
+def scenario_constants(s: Scenario) -> dict[str, np.ndarray]:
+    a = s.avoidance
+    return {
+        "altitude_target_m": np.array(s.uav_mission.altitude_target_m),
+        "obstacles_xy_m": np.array([o.position_m for o in s.obstacles], dtype=float).reshape(-1, 2),
+        "obstacle_radius_lower_m": np.array(a.obstacle_radius_lower_m),
+        "obstacle_radius_upper_m": np.array(a.obstacle_radius_upper_m),
+        "collision_radius_lower_m": np.array(a.collision_radius_lower_m),
+        "collision_radius_upper_m": np.array(a.collision_radius_upper_m),
+    }
+
+
+def quantization_steps(s: Scenario, options: RunOptions) -> dict[str, float]:
+    q = s.quantization
+    on = options.quantization and q.enabled
+    return {
+        "usv_surge_force_step_n": q.usv_surge_force_step_n if on else 0.0,
+        "usv_yaw_moment_step_n_m": q.usv_yaw_moment_step_n_m if on else 0.0,
+        "uav_thrust_step_n": q.uav_thrust_step_n if on else 0.0,
+        "uav_torque_step_n_m": q.uav_torque_step_n_m if on else 0.0,
+        "neighbour_position_step_m": q.neighbour_position_step_m,
+    }

@@ -1,0 +1,56 @@
+"""The virtual leader's trajectory and the GCS node that streams it.
+
+p_L(t) = origin + velocity t + amplitude sin(frequency t + phase), per axis:
+Case 1 is the line [1.2 t, 0.4 t]; Case 2 is [0.2 t, 2 sin(0.1 t) - 3].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from comms import keys
+from comms.messages import LeaderSetpoint, Message, ObstacleSet
+
+
+@dataclass(frozen=True, slots=True)
+class LeaderTrajectory:
+    origin_m: tuple[float, float]
+    velocity_m_s: tuple[float, float]
+    sine_amplitude_m: tuple[float, float]
+    sine_frequency_rad_s: tuple[float, float]
+    sine_phase_rad: tuple[float, float]
+
+    def sample(self, t_s: float) -> LeaderSetpoint:
+        pos, vel, acc = [], [], []
+        for k in (0, 1):
+            a, w, ph = self.sine_amplitude_m[k], self.sine_frequency_rad_s[k], self.sine_phase_rad[k]
+            arg = w * t_s + ph
+            pos.append(self.origin_m[k] + self.velocity_m_s[k] * t_s + a * math.sin(arg))
+            vel.append(self.velocity_m_s[k] + a * w * math.cos(arg))
+            acc.append(-a * w * w * math.sin(arg))
+        return LeaderSetpoint(t_s, (pos[0], pos[1]), (vel[0], vel[1]), (acc[0], acc[1]))
+
+
+class GroundControl:
+    """Streams the leader at its rate and announces the obstacles once."""
+
+    def __init__(self, trajectory: LeaderTrajectory, rate_hz: float, obstacles: list[tuple[float, float]],
+                 fleet_id: str) -> None:
+        self.trajectory = trajectory
+        self.period_s = 1.0 / rate_hz
+        self.obstacles = obstacles
+        self.next_setpoint_s = 0.0
+        self.obstacles_sent = False
+        self.leader_key = keys.fleet_key(fleet_id, keys.LEADER)
+        self.fence_key = keys.fleet_key(fleet_id, keys.FENCE)
+
+    def step(self, time_s: float) -> list[tuple[str, Message]]:
+        out: list[tuple[str, Message]] = []
+        if not self.obstacles_sent:
+            out.append((self.fence_key, ObstacleSet(time_s, tuple(self.obstacles))))
+            self.obstacles_sent = True
+        if time_s >= self.next_setpoint_s - 1e-9:
+            out.append((self.leader_key, self.trajectory.sample(time_s)))
+            self.next_setpoint_s += self.period_s
+        return out

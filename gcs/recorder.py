@@ -1,0 +1,106 @@
+"""Records one sample per control tick from the messages on the bus.
+
+It listens to the physics states and the vehicles' telemetry, and computes the
+formation error against the GCS's own leader trajectory. Arrays follow
+docs/run-folder.md.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from comms import keys
+from comms.messages import ControllerTelemetry, Message, UavStateMsg, UsvStateMsg
+from gcs.leader import LeaderTrajectory
+
+CHANNELS = 4
+USV_CHANNELS = ("surge_force_n", "yaw_moment_n_m", "", "")
+UAV_CHANNELS = ("thrust_n", "roll_torque_n_m", "pitch_torque_n_m", "yaw_torque_n_m")
+
+
+@dataclass(frozen=True, slots=True)
+class RecordedVehicle:
+    name: str
+    kind: str
+    sysid: int
+    offset_m: tuple[float, float]
+
+
+class Recorder:
+    def __init__(self, vehicles: list[RecordedVehicle], leader: LeaderTrajectory, hand_point_distance_m: float,
+                 fleet_id: str) -> None:
+        self.vehicles = vehicles
+        self.index = {v.sysid: i for i, v in enumerate(vehicles)}
+        self.leader = leader
+        self.hand_point_distance_m = hand_point_distance_m
+        self.fleet_id = fleet_id
+        self._rows: list[tuple] = []
+        self._states: dict[int, Message] = {}
+        self._telemetry: dict[int, ControllerTelemetry] = {}
+
+    def subscriptions(self) -> list[str]:
+        return [keys.every_vehicle(self.fleet_id, keys.STATE), keys.every_vehicle(self.fleet_id, keys.TELEMETRY)]
+
+    def sample(self, time_s: float, inbox: list[Message]) -> None:
+        """File the messages and take one sample at ``time_s``."""
+        for msg in inbox:
+            if isinstance(msg, ControllerTelemetry):
+                self._telemetry[msg.sysid] = msg
+            elif isinstance(msg, (UsvStateMsg, UavStateMsg)):
+                self._states[msg.sysid] = msg
+        leader = self.leader.sample(time_s).position_m
+        row = []
+        for v in self.vehicles:
+            st = self._states.get(v.sysid)
+            tel = self._telemetry.get(v.sysid)
+            row.append((self._pose(st), tel))
+        self._rows.append((time_s, leader, row))
+
+    def _pose(self, st: Message | None) -> tuple:
+        if isinstance(st, UsvStateMsg):
+            c, s = math.cos(st.yaw_rad), math.sin(st.yaw_rad)
+            L = self.hand_point_distance_m
+            lr = L * st.yaw_rate_rad_s
+            return (st.x_m + L * c, st.y_m + L * s, 0.0, st.x_m, st.y_m, st.yaw_rad,
+                    st.surge_m_s * c - (st.sway_m_s + lr) * s, st.surge_m_s * s + (st.sway_m_s + lr) * c)
+        if isinstance(st, UavStateMsg):
+            x, y, z = st.position_m
+            return (x, y, z, x, y, st.attitude_rad[2], st.velocity_m_s[0], st.velocity_m_s[1])
+        return (math.nan,) * 8
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The trajectory arrays of docs/run-folder.md (without scenario constants)."""
+        t = np.array([r[0] for r in self._rows])
+        leader = np.array([r[1] for r in self._rows]).reshape(-1, 2)
+        poses = np.array([[cell[0] for cell in r[2]] for r in self._rows]).reshape(len(t), len(self.vehicles), 8)
+        raw = np.full((len(t), len(self.vehicles), CHANNELS), np.nan)
+        quant = np.full_like(raw, np.nan)
+        vcmd = np.full((len(t), len(self.vehicles), 2), np.nan)
+        for k, r in enumerate(self._rows):
+            for i, (_, tel) in enumerate(r[2]):
+                if tel is not None:
+                    n = len(tel.command_raw)
+                    raw[k, i, :n] = tel.command_raw
+                    quant[k, i, :n] = tel.command_quantized
+                    vcmd[k, i] = tel.velocity_command_m_s
+        offsets = np.array([v.offset_m for v in self.vehicles])
+        err_xy = poses[:, :, 0:2] - offsets[None, :, :] - leader[:, None, :]
+        return {
+            "t_s": t,
+            "vehicle_ids": np.array([v.name for v in self.vehicles]),
+            "vehicle_kinds": np.array([v.kind for v in self.vehicles]),
+            "position_m": poses[:, :, 0:3],
+            "hull_position_m": poses[:, :, 3:5],
+            "yaw_rad": poses[:, :, 5],
+            "velocity_m_s": poses[:, :, 6:8],
+            "velocity_command_m_s": vcmd,
+            "formation_error_xy_m": err_xy,
+            "formation_error_m": np.linalg.norm(err_xy, axis=2),
+            "leader_position_m": leader,
+            "command": raw,
+            "command_quantized": quant,
+            "command_channels": np.array([UAV_CHANNELS if v.kind == "uav" else USV_CHANNELS for v in self.vehicles]),
+        }
