@@ -1,0 +1,166 @@
+"""Tests for gcs.report: the paper figures and the rerun recording of a run folder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from matplotlib import image as mpimg
+
+from gcs.report.figures import (
+    FIGURE_STEMS,
+    draw_comparison_figures,
+    draw_run_figures,
+    figure_names,
+    stride_indices,
+)
+from gcs.report.rerun_recording import write_rerun_recording
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+UAV_CHANNELS = ("thrust_n", "roll_torque_n_m", "pitch_torque_n_m", "yaw_torque_n_m")
+USV_CHANNELS = ("surge_force_n", "yaw_moment_n_m", "", "")
+
+
+def make_trajectory(n_samples: int = 400, n_usv: int = 4, seed: int = 0,
+                    error_scale: float = 1.0) -> dict[str, np.ndarray]:
+    """A contract-conforming trajectory: a straight leader path past one obstacle."""
+    rng = np.random.default_rng(seed)
+    v = n_usv + 1
+    t = np.linspace(0.0, 40.0, n_samples)
+    leader = np.stack([2.5 * t, np.zeros_like(t)], axis=1)
+    angles = np.linspace(0.0, 2.0 * np.pi, n_usv, endpoint=False) + np.pi / 4
+    offsets = np.vstack([[0.0, 0.0], 6.0 * np.stack([np.cos(angles), np.sin(angles)], axis=1)])
+    start_err = error_scale * rng.uniform(-4.0, 4.0, size=(v, 2))
+    error = start_err[None] * np.exp(-t / 6.0)[:, None, None]
+    error[:, :, 1] += 3.0 * np.exp(-(((leader[:, 0] - 50.0) / 8.0) ** 2))[:, None]  # swerve at the obstacle
+    xy = leader[:, None, :] + offsets[None] + error
+    altitude = np.zeros((n_samples, v))
+    altitude[:, 0] = 10.0 * (1.0 - np.exp(-t / 4.0))
+    velocity = np.gradient(xy, t, axis=0)
+    command = np.full((n_samples, v, 4), np.nan)
+    command[:, :, 0] = 40.0 * np.gradient(velocity[:, :, 0], t, axis=0) + 20.0
+    command[:, :, 1] = 15.0 * np.gradient(velocity[:, :, 1], t, axis=0)
+    command[:, 0, 2:] = 0.3 * np.sin(t)[:, None]
+    quantized = np.where(np.isnan(command), np.nan, np.round(command / 2.0) * 2.0)
+    channels = np.array([UAV_CHANNELS] + [USV_CHANNELS] * n_usv)
+    return {
+        "t_s": t,
+        "vehicle_ids": np.array(["uav"] + [f"usv{i + 1}" for i in range(n_usv)]),
+        "vehicle_kinds": np.array(["uav"] + ["usv"] * n_usv),
+        "position_m": np.concatenate([xy, altitude[:, :, None]], axis=2),
+        "hull_position_m": xy.copy(),
+        "yaw_rad": np.arctan2(velocity[:, :, 1], velocity[:, :, 0]),
+        "velocity_m_s": velocity,
+        "velocity_command_m_s": velocity + 0.3 * np.exp(-t / 3.0)[:, None, None],
+        "formation_error_xy_m": error,
+        "formation_error_m": np.linalg.norm(error, axis=2),
+        "leader_position_m": leader,
+        "command": command,
+        "command_quantized": quantized,
+        "command_channels": channels,
+        "altitude_target_m": np.array(10.0),
+        "obstacles_xy_m": np.array([[50.0, 3.0]]),
+        "obstacle_radius_lower_m": np.array(2.0),
+        "obstacle_radius_upper_m": np.array(4.0),
+        "collision_radius_lower_m": np.array(1.0),
+        "collision_radius_upper_m": np.array(2.0),
+    }
+
+
+@pytest.fixture(scope="module")
+def trajectory() -> dict[str, np.ndarray]:
+    return make_trajectory()
+
+
+def assert_valid_pngs(paths: list[Path]) -> None:
+    for path in paths:
+        assert path.read_bytes()[:8] == PNG_SIGNATURE, path
+        pixels = mpimg.imread(path)
+        assert pixels.shape[0] >= 300 and pixels.shape[1] >= 300, (path, pixels.shape)
+        assert pixels[..., :3].std() > 0.01, f"{path} looks blank"
+
+
+def test_figure_names_follow_the_paper_numbering() -> None:
+    assert figure_names(3)[0] == "fig03_trajectories.png"
+    assert figure_names(10)[-1] == "fig16_error_lateral.png"
+    assert len(FIGURE_STEMS) == 7
+
+
+def test_draw_run_figures_writes_seven_pngs(tmp_path: Path, trajectory: dict[str, np.ndarray]) -> None:
+    paths = draw_run_figures(trajectory, tmp_path, first_figure_number=3)
+    assert [p.name for p in paths] == figure_names(3)
+    assert sorted(p.name for p in tmp_path.iterdir()) == figure_names(3)
+    assert_valid_pngs(paths)
+
+
+def test_draw_run_figures_from_npz_numbered_for_case2(tmp_path: Path, trajectory: dict[str, np.ndarray]) -> None:
+    np.savez_compressed(tmp_path / "trajectory.npz", **trajectory)
+    with np.load(tmp_path / "trajectory.npz") as npz:
+        paths = draw_run_figures(npz, tmp_path / "figs", first_figure_number=10)
+    assert [p.name for p in paths] == figure_names(10)
+    assert paths[0].name == "fig10_trajectories.png" and paths[-1].name == "fig16_error_lateral.png"
+    assert all(p.is_file() for p in paths)
+
+
+def test_draw_comparison_figures_writes_fig10_to_fig16(tmp_path: Path, trajectory: dict[str, np.ndarray]) -> None:
+    runs = {"proposed": trajectory, "baseline": make_trajectory(n_samples=300, seed=1, error_scale=2.0)}
+    paths = draw_comparison_figures(runs, tmp_path)
+    assert [p.name for p in paths] == [f"fig{n}_{stem}.png" for n, stem in zip(range(10, 17), FIGURE_STEMS)]
+    assert sorted(p.name for p in tmp_path.iterdir()) == figure_names(10)
+    assert_valid_pngs(paths)
+
+
+def test_comparison_rejects_runs_with_different_vehicles(tmp_path: Path,
+                                                          trajectory: dict[str, np.ndarray]) -> None:
+    with pytest.raises(ValueError, match="same vehicles"):
+        draw_comparison_figures({"a": trajectory, "b": make_trajectory(n_usv=2)}, tmp_path)
+
+
+@pytest.mark.parametrize("missing", ["command_quantized", "obstacles_xy_m", "t_s"])
+def test_missing_array_is_named(tmp_path: Path, trajectory: dict[str, np.ndarray], missing: str) -> None:
+    broken = {k: v for k, v in trajectory.items() if k != missing}
+    with pytest.raises(KeyError, match=missing):
+        draw_run_figures(broken, tmp_path)
+    with pytest.raises(KeyError, match=missing):
+        write_rerun_recording(broken, tmp_path / "recording.rrd")
+    assert not any(tmp_path.iterdir())
+
+
+def test_badly_shaped_array_is_named(tmp_path: Path, trajectory: dict[str, np.ndarray]) -> None:
+    broken = dict(trajectory, velocity_m_s=trajectory["velocity_m_s"][:-1])
+    with pytest.raises(ValueError, match="velocity_m_s"):
+        draw_run_figures(broken, tmp_path)
+
+
+def test_stride_downsampling_keeps_raw_samples() -> None:
+    idx = stride_indices(10_000, 2000)
+    assert len(idx) <= 2001 and idx[0] == 0 and idx[-1] == 9999
+    assert len(set(np.diff(idx[:-1]))) == 1
+    np.testing.assert_array_equal(stride_indices(5, 2000), np.arange(5))
+
+
+def test_write_rerun_recording(tmp_path: Path, trajectory: dict[str, np.ndarray]) -> None:
+    import rerun as rr
+
+    path = write_rerun_recording(trajectory, tmp_path / "recording.rrd")
+    assert path == tmp_path / "recording.rrd"
+    assert path.stat().st_size > 10_000
+    chunks = list(rr.chunk.RrdReader(path).stream())
+    entities = {chunk.entity_path for chunk in chunks}
+    for expected in ("/world/uav", "/world/usv1/trail", "/world/obstacles", "/world/obstacles/r_olo",
+                     "/world/obstacles/r_ohi", "/world/leader", "/plots/formation_error/usv4",
+                     "/plots/command/uav/thrust_n/quantized", "/plots/command/usv1/surge_force_n/command"):
+        assert expected in entities, sorted(entities)
+    uav_rows = [c for c in chunks if c.entity_path == "/world/uav" and not c.is_static]
+    assert all(c.timeline_names == ["sim_time"] for c in uav_rows)
+    assert sum(c.num_rows for c in uav_rows) == len(trajectory["t_s"])
+    assert all(c.is_static for c in chunks if c.entity_path.startswith("/world/obstacles"))
+    usv1_channels = {e.split("/")[4] for e in entities if e.startswith("/plots/command/usv1/")}
+    assert usv1_channels == {"surge_force_n", "yaw_moment_n_m"}  # NaN-padded channels are skipped
+
+
+def test_rerun_recording_grows_with_samples(tmp_path: Path) -> None:
+    small = write_rerun_recording(make_trajectory(n_samples=200), tmp_path / "small.rrd")
+    large = write_rerun_recording(make_trajectory(n_samples=2000), tmp_path / "large.rrd")
+    assert large.stat().st_size > 2 * small.stat().st_size
