@@ -48,13 +48,16 @@ class ActuatorCommand:
 
 @dataclass(frozen=True, slots=True)
 class PositionBroadcast:
-    """Vehicle -> fleet: its controlled point (USV hand point), quantized."""
+    """Vehicle -> fleet: its controlled point (USV hand point) and that point's
+    velocity, quantized; receivers may extrapolate it by its age."""
 
     sysid: int
     time_s: float
     x_m: float
     y_m: float
     z_m: float
+    vx_m_s: float
+    vy_m_s: float
 
 
 @dataclass(frozen=True, slots=True)

@@ -129,4 +129,5 @@ def quantization_steps(s: Scenario, options: RunOptions) -> dict[str, float]:
         "uav_thrust_step_n": q.uav_thrust_step_n if on else 0.0,
         "uav_torque_step_n_m": q.uav_torque_step_n_m if on else 0.0,
         "neighbour_position_step_m": q.neighbour_position_step_m,
+        "neighbour_velocity_step_m_s": q.neighbour_velocity_step_m_s,
     }

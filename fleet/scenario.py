@@ -138,11 +138,13 @@ class QuantizationConfig:
     uav_torque_step_n_m: float = positive()
     linear_model_threshold: float = positive()
     neighbour_position_step_m: float = nonnegative()
+    neighbour_velocity_step_m_s: float = nonnegative()
 
 
 @dataclass(frozen=True, slots=True)
 class CommunicationConfig:
     position_broadcast_rate_hz: float = positive()
+    extrapolate_neighbours: bool
 
 
 @dataclass(frozen=True, slots=True)
@@ -193,6 +195,7 @@ class GainSet:
     uav_smc_l_per_s: float = positive()
     smc_boundary_layer_m_s: float = nonnegative()
     smc_rho: float = positive()
+    uav_smc_rho: float = positive()
     mu_varsigma: float = positive()
     mu_gamma: float = positive()
     mu_initial: float = positive()

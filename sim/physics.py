@@ -8,10 +8,10 @@ saturates it to the actuator limits, integrates one control period in
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from comms import keys
+from comms.frames import wrap_angle_rad
 from comms.messages import ActuatorCommand, Message, UavStateMsg, UsvStateMsg
 from sim.integrators import rk4_step
 from sim.uav import UavParams, UavState, uav_derivative
@@ -81,12 +81,8 @@ class Physics:
 def _state_message(v: SimVehicle, t_s: float) -> Message:
     s = v.state
     if v.kind == "usv":
-        return UsvStateMsg(v.sysid, t_s, s[0], s[1], _wrap(s[2]), s[3], s[4], s[5])
+        return UsvStateMsg(v.sysid, t_s, s[0], s[1], wrap_angle_rad(s[2]), s[3], s[4], s[5])
     return UavStateMsg(v.sysid, t_s, (s[0], s[1], s[2]), (s[3], s[4], s[5]), (s[6], s[7], s[8]), (s[9], s[10], s[11]))
-
-
-def _wrap(angle_rad: float) -> float:
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def initial_usv_state(x_m: float, y_m: float, yaw_rad: float) -> UsvState:

@@ -12,6 +12,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from comms.frames import wrap_angle_rad
+
 
 @dataclass(frozen=True, slots=True)
 class AttitudeGains:
@@ -19,11 +21,6 @@ class AttitudeGains:
     damping_ratio: float
     yaw_natural_frequency_rad_s: float
     max_tilt_rad: float
-
-
-def wrap_angle_rad(angle_rad: float) -> float:
-    """Wrap to [-pi, pi)."""
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def desired_attitude(fx_n: float, fy_n: float, fz_n: float, yaw_rad: float,

@@ -33,6 +33,7 @@ class VehicleSetup:
     attitude: AttitudeGains
     actuator_steps: tuple[float, ...]
     position_step_m: float
+    velocity_step_m_s: float
     broadcast_period_s: float
     control_period_s: float
     usv_surge_mass_kg: float
@@ -89,14 +90,16 @@ def vehicle_setup(scenario: Scenario, name: str, gains_name: str, controller: st
         role=formation_role(scenario, name),
         controller=controller,
         guidance=GuidanceGains(tuple(gains.guidance_gain_m_s), gains.guidance_epsilon_m,
-                               gains.observer_k1_per_s, gains.observer_k2_per_s2),
+                               gains.observer_k1_per_s, gains.observer_k2_per_s2,
+                               scenario.communication.extrapolate_neighbours),
         radii=AvoidanceRadii(a.collision_radius_lower_m, a.collision_radius_upper_m,
                              a.obstacle_radius_lower_m, a.obstacle_radius_upper_m, a.barrier_margin_m),
         sliding_mode=SlidingModeGains(
             c_per_s=gains.smc_c_per_s if me.kind == "usv" else gains.uav_smc_c_per_s,
             l_per_s=gains.smc_l_per_s if me.kind == "usv" else gains.uav_smc_l_per_s,
             eta_m_s2=gains.smc_eta_m_s2,
-            boundary_layer_m_s=gains.smc_boundary_layer_m_s, rho=gains.smc_rho,
+            boundary_layer_m_s=gains.smc_boundary_layer_m_s,
+            rho=gains.smc_rho if me.kind == "usv" else gains.uav_smc_rho,
             mu_varsigma=gains.mu_varsigma, mu_gamma=gains.mu_gamma, mu_initial=gains.mu_initial,
             mu_min=gains.mu_min, mu_max=gains.mu_max, nn_gamma=gains.nn_gamma, nn_leakage=gains.nn_leakage,
         ),
@@ -115,6 +118,7 @@ def vehicle_setup(scenario: Scenario, name: str, gains_name: str, controller: st
                                gains.yaw_natural_frequency_rad_s, gains.max_tilt_rad),
         actuator_steps=steps,
         position_step_m=q.neighbour_position_step_m,
+        velocity_step_m_s=q.neighbour_velocity_step_m_s,
         broadcast_period_s=1.0 / scenario.communication.position_broadcast_rate_hz,
         control_period_s=scenario.time.control_period_s,
         usv_surge_mass_kg=km.usv_surge_mass_kg,

@@ -39,6 +39,7 @@ class GuidanceGains:
     epsilon_m: float
     observer_k1_per_s: float
     observer_k2_per_s2: float
+    extrapolate_neighbours: bool
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,19 +63,30 @@ class FormationGuidance:
         self.gains = gains
         self.radii = radii
         self.observer = ExtendedStateObserver(gains.observer_k1_per_s, gains.observer_k2_per_s2)
+        self.reports: dict[int, tuple[float, float, float, float, float]] = {}
         self.positions: dict[int, tuple[float, float]] = {}
         self.obstacles: list[tuple[float, float]] = []
         self._active: tuple[int, ...] | None = None
         self.last_error: tuple[float, float] = (0.0, 0.0)
 
-    def heard(self, sysid: int, x_m: float, y_m: float) -> None:
+    def heard(self, sysid: int, time_s: float, x_m: float, y_m: float, vx_m_s: float, vy_m_s: float) -> None:
         """Record a position broadcast (own broadcasts are ignored)."""
         if sysid != self.role.sysid:
-            self.positions[sysid] = (x_m, y_m)
+            self.reports[sysid] = (time_s, x_m, y_m, vx_m_s, vy_m_s)
 
-    def step(self, p: tuple[float, float], v: tuple[float, float], leader: LeaderEstimate | None,
+    def _update_positions(self, time_s: float) -> None:
+        """Neighbours' positions now: each report held, or moved on by its velocity
+        times its age when ``extrapolate_neighbours`` is set."""
+        extrapolate = self.gains.extrapolate_neighbours
+        positions = self.positions
+        for sysid, (t, x, y, vx, vy) in self.reports.items():
+            age = time_s - t if extrapolate else 0.0
+            positions[sysid] = (x + vx * age, y + vy * age)
+
+    def step(self, time_s: float, p: tuple[float, float], v: tuple[float, float], leader: LeaderEstimate | None,
              dt_s: float) -> tuple[float, float] | None:
         """Velocity command (U_c, V_c) of eq. (35), or None with no one to follow yet."""
+        self._update_positions(time_s)
         role = self.role
         zx = zy = 0.0
         degree = 0.0

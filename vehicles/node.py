@@ -56,7 +56,7 @@ class VehicleNode:
             if isinstance(msg, self.state_type):
                 state = msg
             elif isinstance(msg, PositionBroadcast):
-                self.guidance.heard(msg.sysid, msg.x_m, msg.y_m)
+                self.guidance.heard(msg.sysid, msg.time_s, msg.x_m, msg.y_m, msg.vx_m_s, msg.vy_m_s)
             elif isinstance(msg, LeaderSetpoint):
                 self.leader = msg
             elif isinstance(msg, ObstacleSet):
@@ -66,7 +66,7 @@ class VehicleNode:
         t = state.time_s
         dt = self.setup.control_period_s if self.last_time_s is None else t - self.last_time_s
         self.last_time_s = t
-        raw, velocity_command, position = self.control(state, dt)
+        raw, velocity_command, position, velocity = self.control(state, dt)
         quantized = quantize_all(raw, self.setup.actuator_steps)
         out: list[tuple[str, Message]] = [
             (self.actuator_key, ActuatorCommand(self.sysid, t, quantized)),
@@ -75,8 +75,10 @@ class VehicleNode:
         if t >= self.next_broadcast_s - 1e-9:
             self.next_broadcast_s = t + self.setup.broadcast_period_s
             step = self.setup.position_step_m
+            vstep = self.setup.velocity_step_m_s
             out.append((self.position_key, PositionBroadcast(
                 self.sysid, t, quantize(position[0], step), quantize(position[1], step), quantize(position[2], step),
+                quantize(velocity[0], vstep), quantize(velocity[1], vstep),
             )))
         return out
 
@@ -92,6 +94,8 @@ class VehicleNode:
             (vx + ax * tau, vy + ay * tau),
         )
 
-    def control(self, state: object, dt_s: float) -> tuple[tuple[float, ...], tuple[float, float], tuple[float, float, float]]:
-        """(raw actuator command, velocity command, own controlled point) for one state."""
+    def control(self, state: object, dt_s: float) -> tuple[
+        tuple[float, ...], tuple[float, float], tuple[float, float, float], tuple[float, float]
+    ]:
+        """(raw actuator command, velocity command, own controlled point, its horizontal velocity)."""
         raise NotImplementedError

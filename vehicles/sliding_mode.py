@@ -85,19 +85,18 @@ class AdaptiveQuantizedSlidingMode:
 
 class BaselineSlidingMode:
     """Comparison controller (project choice for the paper's unnamed ref. [59]):
-    the same sliding surface and gains, no RBF estimate, no mu adaptation, and no
-    account of quantization (Q(tau) - tau is left to the robustness term)."""
+    a conventional first-order sliding mode on the velocity error, s = e, with
+    the same l, eta and boundary layer; no integral surface, no RBF estimate, no
+    mu adaptation, and no account of quantization (Q(tau) - tau is left to the
+    robustness term)."""
 
     def __init__(self, gains: SlidingModeGains) -> None:
         self.g = gains
-        self.integral_error = 0.0
         self.disturbance_estimate = 0.0
         self.mu_hat = math.nan
 
     def step(self, velocity: float, command: float, command_rate: float, input_gain: float, dt_s: float) -> float:
         g = self.g
-        e = velocity - command
-        self.integral_error += e * dt_s
-        s = g.c_per_s * self.integral_error + e
-        kappa = g.l_per_s * s + g.eta_m_s2 * switching(s, g.boundary_layer_m_s) + g.c_per_s * e - command_rate
+        s = velocity - command
+        kappa = g.l_per_s * s + g.eta_m_s2 * switching(s, g.boundary_layer_m_s) - command_rate
         return -kappa / input_gain

@@ -24,7 +24,7 @@ class UavAutopilot(VehicleNode):
         s = self.setup
         x, y, z = state.position_m
         vx, vy, vz = state.velocity_m_s
-        command = self.guidance.step((x, y), (vx, vy), self.leader_at(state.time_s), dt_s)
+        command = self.guidance.step(state.time_s, (x, y), (vx, vy), self.leader_at(state.time_s), dt_s)
         if command is None:
             fx = fy = 0.0
             command = (0.0, 0.0)
@@ -32,4 +32,4 @@ class UavAutopilot(VehicleNode):
             fx, fy = self.velocity_loop.step((vx, vy), command, 1.0 / s.uav_mass_kg, dt_s)
         fz = self.altitude.step(z, vz, s.altitude_target_m, 0.0, 0.0, dt_s)
         raw = self.inner_loop.step((fx, fy, fz), state.attitude_rad, state.attitude_rate_rad_s, s.yaw_target_rad)
-        return raw, command, (x, y, z)
+        return raw, command, (x, y, z), (vx, vy)

@@ -1,0 +1,116 @@
+"""Sub-commands of ``fleet``: ``run`` (one in-memory run) and ``compare``
+(the proposed controller against the baseline, the paper's Case 2)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from fleet.build import RunOptions
+from fleet.output import prepare_folder, write_json_atomic, write_pictures, write_trajectory
+from fleet.progress import ProgressBar
+from fleet.run import RunResult, run_in_memory
+from fleet.scenario import GAIN_SET_NAMES, load_scenario
+from vehicles.velocity_loop import CONTROLLERS
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    run = sub.add_parser("run", help="run a scenario in memory and write its run folder")
+    _add_run_options(run)
+    run.add_argument("--controller", choices=CONTROLLERS, default="proposed",
+                     help="velocity-level controller (default: %(default)s)")
+    run.set_defaults(handler=cmd_run)
+    compare = sub.add_parser("compare", help="run the proposed and the baseline controller on one scenario")
+    _add_run_options(compare)
+    compare.set_defaults(handler=cmd_compare)
+
+
+def _add_run_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", type=Path, help="scenario file (TOML), e.g. scenarios/case1.toml")
+    p.add_argument("--out", type=Path, required=True, help="run folder to write")
+    p.add_argument("--duration", type=_positive_float, default=None, metavar="S",
+                   help="sim time to run in seconds (default: the scenario's time.duration_s)")
+    p.add_argument("--gains", choices=GAIN_SET_NAMES, default="default",
+                   help="gain set: the paper's printed values or the project's default (default: %(default)s)")
+    p.add_argument("--no-quantization", action="store_true", help="send the unquantized commands to the actuators")
+    p.add_argument("--seed", type=int, default=0, help="seed of the scenario's [randomization] (default: %(default)s)")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures and the .rrd recording")
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not value > 0 or value != value or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, got {text!r}")
+    return value
+
+
+def _options(args: argparse.Namespace, controller: str) -> RunOptions:
+    return RunOptions(gains=args.gains, controller=controller, quantization=not args.no_quantization, seed=args.seed)
+
+
+def _run(args: argparse.Namespace, controller: str, label: str) -> RunResult:
+    scenario = load_scenario(args.scenario)
+    with ProgressBar(f"{scenario.name} {label}") as bar:
+        return run_in_memory(scenario, _options(args, controller), args.duration, progress=bar.update)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    scenario = load_scenario(args.scenario)
+    out = prepare_folder(args.out)
+    result = _run(args, args.controller, args.controller)
+    write_trajectory(out / "trajectory.npz", result.trajectory)
+    write_json_atomic(out / "metrics.json", result.metrics)
+    pictures = [] if args.no_figures else write_pictures(out, result.trajectory, scenario.report.first_figure_number)
+    print_summary(result, out, pictures)
+    return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from gcs.report.figures import draw_comparison_figures
+
+    scenario = load_scenario(args.scenario)
+    out = prepare_folder(args.out)
+    results = {}
+    for controller in CONTROLLERS:
+        sub = prepare_folder(out / controller)
+        result = _run(args, controller, controller)
+        write_trajectory(sub / "trajectory.npz", result.trajectory)
+        write_json_atomic(sub / "metrics.json", result.metrics)
+        results[controller] = result
+    pictures = [] if args.no_figures else draw_comparison_figures(
+        {k: r.trajectory for k, r in results.items()}, out, scenario.report.first_figure_number)
+    summary = {k: {"formation_error_rms_mean_m": r.metrics["formation_error_rms_mean_m"],
+                   "formation_error_final_max_m": r.metrics["formation_error_final_max_m"],
+                   "min_separation_m": r.metrics["min_separation_m"],
+                   "collisions": r.metrics["collisions"]} for k, r in results.items()}
+    write_json_atomic(out / "comparison.json", summary)
+    for k, r in results.items():
+        print(f"{k:>9}: formation error RMS (mean over vehicles) {r.metrics['formation_error_rms_mean_m']:.3f} m, "
+              f"final max {r.metrics['formation_error_final_max_m']:.3f} m, collisions {r.metrics['collisions']}")
+    print(f"comparison: {out / 'comparison.json'}")
+    if pictures:
+        print(f"figures:    {out}/fig*.png")
+    return 0
+
+
+def print_summary(result: RunResult, out: Path, pictures: list[Path]) -> None:
+    m = result.metrics
+    lines = [
+        f"scenario {m['scenario']}  controller {m['controller']}  gains {m['gains']}  quantization {'on' if m['quantization'] else 'off'}",
+        f"sim time {m['sim_time_s']:.1f} s in {m['wall_time_s']:.2f} s wall ({m['realtime_factor']:.0f}x real time)",
+        f"min USV separation {_fmt(m['min_separation_m'])} m (R_lo), min obstacle clearance {_fmt(m['min_obstacle_clearance_m'])} m (R_olo), collisions {m['collisions']}",
+        f"formation error: final max {m['formation_error_final_max_m']:.3f} m, after {m['transient_s']:.0f} s max {_fmt(m['formation_error_after_transient_max_m'])} m; altitude error {m['altitude_error_final_m']:.3f} m",
+        f"metrics:    {out / 'metrics.json'}",
+        f"trajectory: {out / 'trajectory.npz'}",
+    ]
+    if pictures:
+        lines.append(f"figures:    {out}/fig*.png ({len(pictures) - 1} PNG), recording: {out / 'recording.rrd'}")
+    print("\n".join(lines), file=sys.stdout)
+
+
+def _fmt(x: float | None) -> str:
+    return "n/a" if x is None else f"{x:.2f}"

@@ -1,0 +1,54 @@
+"""Shared fixtures: the repository root and the plant parameters of scenarios/case1.toml.
+
+The plant parameters are read straight from the TOML file (not through
+fleet.scenario) so the physics tests do not depend on the scenario loader.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from sim.uav import UavParams
+from sim.usv import UsvParams
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+CASE1_PATH = REPO_ROOT / "scenarios" / "case1.toml"
+
+
+def _params_from_table(cls: type, table: dict[str, Any]) -> Any:
+    """Build a plant-parameter dataclass from the TOML table keys that share its field names.
+
+    The disturbance is left at the dataclass default (none); actuator limits,
+    which live in the same table, are not plant parameters and are skipped.
+    """
+    values = {}
+    for f in dataclasses.fields(cls):
+        if f.name == "disturbance_m_s2":
+            continue
+        raw = table[f.name]
+        values[f.name] = tuple(raw) if isinstance(raw, list) else raw
+    return cls(**values)
+
+
+@pytest.fixture(scope="session")
+def case1_raw() -> dict[str, Any]:
+    """scenarios/case1.toml parsed by tomllib (treat as read-only; copy before editing)."""
+    with CASE1_PATH.open("rb") as fh:
+        return tomllib.load(fh)
+
+
+@pytest.fixture(scope="session")
+def usv_params(case1_raw: dict[str, Any]) -> UsvParams:
+    """Table 1 USV parameters from case1.toml, no disturbance."""
+    return _params_from_table(UsvParams, case1_raw["usv_model"])
+
+
+@pytest.fixture(scope="session")
+def uav_params(case1_raw: dict[str, Any]) -> UavParams:
+    """Table 1 UAV parameters from case1.toml, no disturbance."""
+    return _params_from_table(UavParams, case1_raw["uav_model"])

@@ -1,0 +1,82 @@
+"""Package boundaries: controllers (vehicles/) never import the simulator (sim/), nor the other way.
+
+A controller must work against a real vehicle, so it sees the plant only
+through messages; the physics must not know the controllers.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+
+
+def imported_modules(source: str, package_parts: list[str]) -> list[tuple[int, str]]:
+    """(line, absolute module name) of every import in ``source``.
+
+    ``package_parts`` is the package the module lives in (e.g. ["vehicles"]),
+    used to resolve relative imports. ``from X import Y`` yields X and X.Y (Y
+    may be a module). Literal ``importlib.import_module("...")`` and
+    ``__import__("...")`` calls count too.
+    """
+    found: list[tuple[int, str]] = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            found.extend((node.lineno, alias.name) for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package_parts[: len(package_parts) - (node.level - 1)]
+                module = ".".join(base + ([node.module] if node.module else []))
+            else:
+                module = node.module or ""
+            found.append((node.lineno, module))
+            found.extend((node.lineno, f"{module}.{alias.name}" if module else alias.name) for alias in node.names)
+        elif isinstance(node, ast.Call) and node.args and isinstance(node.args[0], ast.Constant):
+            func = node.func
+            name = func.attr if isinstance(func, ast.Attribute) else getattr(func, "id", "")
+            if name in ("import_module", "__import__") and isinstance(node.args[0].value, str):
+                found.append((node.lineno, node.args[0].value))
+    return found
+
+
+def _is_within(module: str, package: str) -> bool:
+    return module == package or module.startswith(package + ".")
+
+
+def offenders(package: str, forbidden: str) -> list[str]:
+    files = sorted((REPO_ROOT / package).rglob("*.py"))
+    assert files, f"no .py files under {package}/"
+    bad = []
+    for path in files:
+        rel = path.relative_to(REPO_ROOT)
+        for line, module in imported_modules(path.read_text(encoding="utf-8"), list(rel.parts[:-1])):
+            if _is_within(module, forbidden):
+                bad.append(f"{rel}:{line} imports {module}")
+    return bad
+
+
+@pytest.mark.parametrize(("package", "forbidden"), [("vehicles", "sim"), ("sim", "vehicles")],
+                         ids=["vehicles-does-not-import-sim", "sim-does-not-import-vehicles"])
+def test_package_does_not_import_the_other_side(package, forbidden):
+    """No .py file under one package imports the other (directly, relatively or via importlib)."""
+    assert offenders(package, forbidden) == []
+
+
+def test_boundary_checker_recognises_every_import_form():
+    """The checker finds import, from-import, relative and importlib forms, and ignores look-alike names."""
+    source = (
+        "import sim.usv\n"
+        "from sim import physics\n"
+        "from .. import sim\n"
+        "import importlib\n"
+        "importlib.import_module('sim.uav')\n"
+        "import simulation\n"
+        "from simple import sim_helper\n"
+    )
+    hits = [(line, m) for line, m in imported_modules(source, ["vehicles", "sub"]) if _is_within(m, "sim")]
+    # "from .. import sim" inside vehicles.sub resolves to vehicles.sim (not the sim package), so it is not a hit.
+    assert hits == [(1, "sim.usv"), (2, "sim"), (2, "sim.physics"), (5, "sim.uav")]
+    assert (3, "vehicles.sim") in imported_modules(source, ["vehicles", "sub"])

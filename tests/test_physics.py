@@ -1,0 +1,181 @@
+"""Plant models, the RK4 integrator and the physics node (sim/)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from comms.messages import ActuatorCommand, UsvStateMsg
+from sim.integrators import integrate, rk4_step
+from sim.physics import ActuatorLimits, Physics, SimVehicle, initial_uav_state, initial_usv_state
+from sim.uav import uav_derivative
+from sim.usv import UsvState, usv_derivative
+
+DT_S = 0.01  # case1.toml: control_rate_hz = 100, physics_substeps = 1
+
+# Table 1 / paper-digest section 2, written out independently of the source.
+PAPER_SURGE_MASS_KG = 25.8
+PAPER_SURGE_CUBIC = 5.87
+PAPER_SURGE_QUADRATIC = 1.33
+PAPER_SURGE_LINEAR = 0.72
+
+
+def _paper_surge_decay(t_s: float, y: np.ndarray) -> list[float]:
+    """[path length s, surge u]: s' = u, m_u u' = -5.87 u^3 - 1.33 |u| u - 0.72 u."""
+    s, u = y
+    force = -PAPER_SURGE_CUBIC * u**3 - PAPER_SURGE_QUADRATIC * abs(u) * u - PAPER_SURGE_LINEAR * u
+    return [u, force / PAPER_SURGE_MASS_KG]
+
+
+def test_usv_surge_decays_as_table1_hydrodynamics_predict(usv_params):
+    """An unforced USV at 1.5 m/s surge slows exactly as m_u u' = -5.87 u^3 - 1.33|u|u - 0.72 u says."""
+    x0, y0, yaw = 3.0, -2.0, 0.32175
+    u0 = 1.5
+    reference = solve_ivp(_paper_surge_decay, (0.0, 10.0), [0.0, u0], rtol=1e-10, atol=1e-12,
+                          dense_output=True, method="DOP853")
+    state = UsvState(x0, y0, yaw, u0, 0.0, 0.0)
+    steps_per_s = round(1.0 / DT_S)
+    for second in range(1, 11):
+        state = integrate(usv_derivative, (second - 1) * 1.0, state, (0.0, 0.0), usv_params, DT_S, steps_per_s)
+        s_ref, u_ref = reference.sol(float(second))
+        # RK4 at dt = 0.01 on a system whose fastest rate is ~1.7 /s: local error
+        # ~(1.7 * 0.01)^5 / 120 per step, observed global error ~1e-13 m/s and
+        # ~1e-10 m; solve_ivp is at rtol 1e-10. 1e-8 keeps two orders of margin
+        # and is far below any modelling slip (0.725 instead of 0.72 shifts u by ~1e-3).
+        assert state.surge_m_s == pytest.approx(u_ref, abs=1e-8), f"surge at t = {second} s"
+        # The hull moves along its unchanged heading by the distance travelled.
+        assert state.x_m == pytest.approx(x0 + s_ref * math.cos(yaw), abs=1e-8), f"x at t = {second} s"
+        assert state.y_m == pytest.approx(y0 + s_ref * math.sin(yaw), abs=1e-8), f"y at t = {second} s"
+        # With v = r = 0 every term of f_v and f_r carries a factor v or r, and
+        # psi' = r: exactly zero, no tolerance.
+        assert state.sway_m_s == 0.0
+        assert state.yaw_rate_rad_s == 0.0
+        assert state.yaw_rad == yaw
+    # Sanity: the boat really decelerated (so the comparison was not trivial).
+    assert state.surge_m_s < 0.5 * u0
+
+
+def test_uav_hovers_with_weight_thrust_and_no_torque(uav_params):
+    """With thrust m g and zero torques (no disturbance) the UAV stays put and level for 10 s."""
+    start = initial_uav_state(1.0, -2.0, 8.0, 0.0)
+    thrust = uav_params.mass_kg * uav_params.gravity_m_s2
+    end = integrate(uav_derivative, 0.0, start, (thrust, 0.0, 0.0, 0.0), uav_params, DT_S, 1000)
+    drift = math.dist((end.x_m, end.y_m, end.z_m), (start.x_m, start.y_m, start.z_m))
+    # Only floating-point residue of (m g)/m - g (~1e-15 m/s^2) can move it:
+    # 0.5 * 1e-15 * 10^2 ~ 1e-13 m; 1e-9 m is the brief's bound.
+    assert drift < 1e-9
+    # Every angular acceleration term carries a rate or a torque, all exactly 0.
+    assert (end.roll_rad, end.pitch_rad, end.yaw_rad) == (0.0, 0.0, 0.0)
+    assert (end.roll_rate_rad_s, end.pitch_rate_rad_s, end.yaw_rate_rad_s) == (0.0, 0.0, 0.0)
+
+
+def _oscillator(t_s, x, u, p):
+    """x'' = -x as [x, x']."""
+    return [x[1], -x[0]]
+
+
+def _gaussian(t_s, x, u, p):
+    """x' = -2 t x, x(0) = 1: x = exp(-t^2); exercises the stage times."""
+    return [-2.0 * t_s * x[0]]
+
+
+@pytest.mark.parametrize(
+    ("f", "x0", "exact"),
+    [
+        (_oscillator, (1.0, 0.0), lambda t: math.cos(t)),
+        (_gaussian, (1.0,), lambda t: math.exp(-t * t)),
+    ],
+    ids=["harmonic-oscillator", "time-varying-gaussian"],
+)
+def test_rk4_converges_at_fourth_order(f, x0, exact):
+    """Halving dt divides the RK4 global error by about 2^4 = 16."""
+    t_end = 2.0
+    errors = []
+    for steps in (40, 80, 160):
+        x = integrate(f, 0.0, x0, (), None, t_end / steps, steps)
+        errors.append(abs(x[0] - exact(t_end)))
+    orders = [math.log2(errors[i] / errors[i + 1]) for i in range(len(errors) - 1)]
+    # Errors here are 1e-7..1e-10, far above roundoff (1e-16), so the observed
+    # order sits close to the asymptotic 4; 3.8..4.2 allows the pre-asymptotic
+    # drift of the coarsest step.
+    for order in orders:
+        assert 3.8 <= order <= 4.2, f"observed orders {orders}, errors {errors}"
+
+
+def _limits() -> ActuatorLimits:
+    return ActuatorLimits((-150.0, -50.0), (150.0, 50.0))  # case1.toml surge_force_max_n, yaw_moment_max_n_m
+
+
+def _usv_node(usv_params) -> Physics:
+    vehicle = SimVehicle(sysid=2, kind="usv", state=initial_usv_state(0.0, 0.0, 0.3), params=usv_params,
+                         limits=_limits(), command=(0.0, 0.0), key="fleet/test/2/state")
+    return Physics([vehicle], dt_s=DT_S, substeps=2, fleet_id="test")
+
+
+def _usv_state(outputs) -> UsvStateMsg:
+    (_, msg), = outputs
+    assert isinstance(msg, UsvStateMsg)
+    return msg
+
+
+def test_physics_holds_last_command_and_counts_misses(usv_params):
+    """A step without a new ActuatorCommand reuses the previous one and counts one miss."""
+    command = (20.0, 1.5)
+    held = _usv_node(usv_params)
+    resent = _usv_node(usv_params)
+    held_out = _usv_state(held.step([ActuatorCommand(2, 0.0, command)]))
+    resent_out = _usv_state(resent.step([ActuatorCommand(2, 0.0, command)]))
+    assert held_out == resent_out
+    assert held.vehicles[2].missed_commands == 0
+    for k in range(1, 6):
+        held_out = _usv_state(held.step([]))
+        resent_out = _usv_state(resent.step([ActuatorCommand(2, k * DT_S, command)]))
+        # Same command, same arithmetic: the two runs must agree bit for bit.
+        assert held_out == resent_out, f"step {k}"
+        assert held.vehicles[2].command == command
+        assert held.vehicles[2].missed_commands == k
+    assert resent.vehicles[2].missed_commands == 0
+    # The held command really acted on the plant.
+    assert held_out.surge_m_s > 0.0 and held_out.yaw_rate_rad_s > 0.0
+
+
+def test_physics_clamps_command_to_actuator_limits(usv_params):
+    """An over-range ActuatorCommand is saturated to ActuatorLimits before it is integrated."""
+    clamped = _usv_node(usv_params)
+    direct = _usv_node(usv_params)
+    out = _usv_state(clamped.step([ActuatorCommand(2, 0.0, (1000.0, -1000.0))]))
+    assert clamped.vehicles[2].command == (150.0, -50.0)
+    ref = _usv_state(direct.step([ActuatorCommand(2, 0.0, (150.0, -50.0))]))
+    assert out == ref  # identical command after clamping: bit-for-bit identical state
+    # Within-range values pass unchanged.
+    clamped.step([ActuatorCommand(2, DT_S, (-149.0, 49.5))])
+    assert clamped.vehicles[2].command == (-149.0, 49.5)
+
+
+def test_physics_step_integrates_the_plant_with_the_command(usv_params):
+    """One node step equals `substeps` RK4 steps of usv_derivative with the (clamped) command."""
+    node = _usv_node(usv_params)
+    out = _usv_state(node.step([ActuatorCommand(2, 0.0, (30.0, 2.0))]))
+    h = DT_S / 2
+    x = initial_usv_state(0.0, 0.0, 0.3)
+    for k in range(2):
+        x = rk4_step(usv_derivative, k * h, x, (30.0, 2.0), usv_params, h)
+    # Same operations in the same order: agreement to the last bit is expected;
+    # 1e-15 only absorbs the heading wrap of the message.
+    assert (out.x_m, out.y_m, out.surge_m_s, out.sway_m_s, out.yaw_rate_rad_s) == pytest.approx(
+        (x.x_m, x.y_m, x.surge_m_s, x.sway_m_s, x.yaw_rate_rad_s), abs=1e-15)
+    assert out.yaw_rad == pytest.approx(x.yaw_rad, abs=1e-15)
+    assert out.time_s == pytest.approx(DT_S, abs=1e-15)
+
+
+def test_physics_clamps_uav_thrust_to_its_floor(uav_params):
+    """A negative UAV thrust command is raised to thrust_min_n and torques to +-torque_max."""
+    limits = ActuatorLimits((0.0, -100.0, -100.0, -50.0), (500.0, 100.0, 100.0, 50.0))  # case1.toml choices
+    vehicle = SimVehicle(1, "uav", initial_uav_state(0.0, 0.0, 8.0, 0.0), uav_params, limits,
+                         (0.0, 0.0, 0.0, 0.0), "fleet/test/1/state")
+    node = Physics([vehicle], dt_s=DT_S, substeps=1, fleet_id="test")
+    node.step([ActuatorCommand(1, 0.0, (-10.0, 300.0, -300.0, 0.0))])
+    assert node.vehicles[1].command == (0.0, 100.0, -100.0, 0.0)
