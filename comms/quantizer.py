@@ -16,7 +16,7 @@ def quantize(value: float, step: float) -> float:
 
 def quantize_all(values: Sequence[float], steps: Sequence[float]) -> tuple[float, ...]:
     """Quantize each value with its own step; a step of 0 passes the value through."""
-    return tuple(quantize(v, k) for v, k in zip(values, steps))
+    return tuple([quantize(v, k) for v, k in zip(values, steps)])
 
 
 def linear_model(tau: float, quantized: float, threshold: float) -> tuple[float, float]:

@@ -8,21 +8,29 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 
 
-@dataclass(frozen=True, slots=True)
 class Sinusoid:
-    """a_k(t) = amplitude_k cos(frequency_k t + phase_k) on each axis k."""
+    """a_k(t) = amplitude_k cos(frequency_k t + phase_k) on each axis k.
 
-    amplitude_m_s2: tuple[float, ...]
-    frequency_rad_s: tuple[float, ...]
-    phase_rad: tuple[float, ...]
+    A function of time only, shared by every vehicle of a kind, so it keeps the
+    last few values: one RK4 step asks for three distinct times, each vehicle
+    asks for the same ones.
+    """
+
+    def __init__(self, amplitude_m_s2: Sequence[float], frequency_rad_s: Sequence[float],
+                 phase_rad: Sequence[float]) -> None:
+        self.axes = tuple(zip(amplitude_m_s2, frequency_rad_s, phase_rad))
+        self._cache: dict[float, tuple[float, ...]] = {}
 
     def __call__(self, t_s: float) -> tuple[float, ...]:
-        return tuple(
-            a * math.cos(w * t_s + p) for a, w, p in zip(self.amplitude_m_s2, self.frequency_rad_s, self.phase_rad)
-        )
+        value = self._cache.get(t_s)
+        if value is None:
+            if len(self._cache) > 8:
+                self._cache.clear()
+            value = tuple([a * math.cos(w * t_s + p) for a, w, p in self.axes])
+            self._cache[t_s] = value
+        return value
 
 
 def zero(dims: int) -> Callable[[float], tuple[float, ...]]:
@@ -35,4 +43,4 @@ def zero(dims: int) -> Callable[[float], tuple[float, ...]]:
 
 
 def sinusoid(amplitude: Sequence[float], frequency: Sequence[float], phase: Sequence[float]) -> Sinusoid:
-    return Sinusoid(tuple(amplitude), tuple(frequency), tuple(phase))
+    return Sinusoid(amplitude, frequency, phase)

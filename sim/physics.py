@@ -24,7 +24,7 @@ class ActuatorLimits:
     upper: tuple[float, ...]
 
     def clamp(self, values: tuple[float, ...]) -> tuple[float, ...]:
-        return tuple(min(hi, max(lo, v)) for v, lo, hi in zip(values, self.lower, self.upper))
+        return tuple([min(hi, max(lo, v)) for v, lo, hi in zip(values, self.lower, self.upper)])
 
 
 @dataclass(slots=True)

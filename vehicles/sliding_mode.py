@@ -61,7 +61,14 @@ class AdaptiveQuantizedSlidingMode:
         s = g.c_per_s * self.integral_error + e
         h = self.features((e, velocity))
         w = self.weights
-        d_hat = sum(wi * hi for wi, hi in zip(w, h))
+        rate = dt_s * g.nn_gamma
+        decay = 1.0 - rate * g.nn_leakage
+        step = rate * s
+        d_hat = 0.0
+        for j, hj in enumerate(h):
+            wj = w[j]
+            d_hat += wj * hj
+            w[j] = decay * wj + step * hj
         self.disturbance_estimate = d_hat
         kappa = (
             g.l_per_s * s
@@ -76,10 +83,6 @@ class AdaptiveQuantizedSlidingMode:
         tau = -(s * mu * mu * kappa * kappa) / (abs(smk) + g.rho) / input_gain
         mu += dt_s * g.mu_gamma * (abs(s * kappa) - g.mu_varsigma * mu)
         self.mu_hat = min(g.mu_max, max(g.mu_min, mu))
-        rate = dt_s * g.nn_gamma
-        leak = g.nn_leakage
-        for j, hj in enumerate(h):
-            w[j] += rate * (s * hj - leak * w[j])
         return tau
 
 
