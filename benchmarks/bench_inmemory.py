@@ -32,6 +32,7 @@ def main() -> int:
     parser.add_argument("--scenario", type=Path, default=SCENARIO)
     args = parser.parse_args()
     scenario = load_scenario(args.scenario)
+    run_in_memory(scenario, RunOptions(), 1.0)  # load the compiled kernels before timing
     factors = []
     for i in range(args.repeats):
         m = run_in_memory(scenario, RunOptions(), args.duration).metrics

@@ -1,5 +1,8 @@
 """Typed messages the nodes exchange; every one is stamped with sim time.
 
+Immutable named tuples: a message object is shared by every subscriber, and
+building one costs a fraction of a frozen dataclass on the hot path.
+
 Frames: x, y horizontal in the scenario frame, z = altitude up; angles in rad.
 The Zenoh transport maps each onto a MAVLink 2 message; in memory they travel
 as they are.
@@ -7,11 +10,10 @@ as they are.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 
-@dataclass(frozen=True, slots=True)
-class UsvStateMsg:
+class UsvStateMsg(NamedTuple):
     """Physics -> one USV: hull-centre pose and body velocities."""
 
     sysid: int
@@ -24,8 +26,7 @@ class UsvStateMsg:
     yaw_rate_rad_s: float
 
 
-@dataclass(frozen=True, slots=True)
-class UavStateMsg:
+class UavStateMsg(NamedTuple):
     """Physics -> the UAV: position, velocity, ZYX Euler angles and their rates."""
 
     sysid: int
@@ -36,8 +37,7 @@ class UavStateMsg:
     attitude_rate_rad_s: tuple[float, float, float]
 
 
-@dataclass(frozen=True, slots=True)
-class ActuatorCommand:
+class ActuatorCommand(NamedTuple):
     """Vehicle -> physics: quantized actuator values (USV: surge N, yaw N m;
     UAV: thrust N, roll/pitch/yaw torque N m)."""
 
@@ -46,8 +46,7 @@ class ActuatorCommand:
     values: tuple[float, ...]
 
 
-@dataclass(frozen=True, slots=True)
-class PositionBroadcast:
+class PositionBroadcast(NamedTuple):
     """Vehicle -> fleet: its controlled point (USV hand point) and that point's
     velocity, quantized; receivers may extrapolate it by its age."""
 
@@ -60,8 +59,7 @@ class PositionBroadcast:
     vy_m_s: float
 
 
-@dataclass(frozen=True, slots=True)
-class LeaderSetpoint:
+class LeaderSetpoint(NamedTuple):
     """GCS -> pinned vehicles: the virtual leader at ``time_s``."""
 
     time_s: float
@@ -70,16 +68,14 @@ class LeaderSetpoint:
     acceleration_m_s2: tuple[float, float]
 
 
-@dataclass(frozen=True, slots=True)
-class ObstacleSet:
+class ObstacleSet(NamedTuple):
     """GCS -> fleet: the circular exclusion zones (centres) now in force."""
 
     time_s: float
     centres_m: tuple[tuple[float, float], ...]
 
 
-@dataclass(frozen=True, slots=True)
-class ControllerTelemetry:
+class ControllerTelemetry(NamedTuple):
     """Vehicle -> recorder: what the controller computed at ``time_s``."""
 
     sysid: int

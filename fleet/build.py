@@ -45,8 +45,8 @@ def build_physics(s: Scenario, options: RunOptions) -> Physics:
         translational_drag_n_s_m=tuple(um.translational_drag_n_s_m),
         rotational_drag_n_m_s_rad=tuple(um.rotational_drag_n_m_s_rad),
         rotor_inertia_kg_m2=um.rotor_inertia_kg_m2, residual_rotor_speed_rad_s=um.residual_rotor_speed_rad_s,
-        disturbance_m_s2=sinusoid(dist.uav.amplitude_m_s2, dist.uav.frequency_rad_s, dist.uav.phase_rad) if sinus else zero(3),
     )
+    uav_disturbance = sinusoid(dist.uav.amplitude_m_s2, dist.uav.frequency_rad_s, dist.uav.phase_rad) if sinus else zero(3)
     usv_params = UsvParams(
         surge_mass_kg=sm.surge_mass_kg, sway_mass_kg=sm.sway_mass_kg, yaw_inertia_kg_m2=sm.yaw_inertia_kg_m2,
         surge_linear_damping_kg_s=sm.surge_linear_damping_kg_s,
@@ -59,8 +59,8 @@ def build_physics(s: Scenario, options: RunOptions) -> Physics:
         yaw_quadratic_damping_kg_m2=sm.yaw_quadratic_damping_kg_m2,
         yaw_sway_cross_term_kg_m=sm.yaw_sway_cross_term_kg_m,
         sway_yaw_coupling_kg_m=sm.sway_yaw_coupling_kg_m,
-        disturbance_m_s2=sinusoid(dist.usv.amplitude_m_s2, dist.usv.frequency_rad_s, dist.usv.phase_rad) if sinus else zero(2),
     )
+    usv_disturbance = sinusoid(dist.usv.amplitude_m_s2, dist.usv.frequency_rad_s, dist.usv.phase_rad) if sinus else zero(2)
     uav_limits = ActuatorLimits((um.thrust_min_n,) + tuple(-t for t in um.torque_max_n_m),
                                 (um.thrust_max_n,) + tuple(um.torque_max_n_m))
     usv_limits = ActuatorLimits((-sm.surge_force_max_n, -sm.yaw_moment_max_n_m),
@@ -74,10 +74,10 @@ def build_physics(s: Scenario, options: RunOptions) -> Physics:
         key = keys.vehicle_key(options.fleet_id, v.sysid, keys.STATE)
         if v.kind == "usv":
             vehicles.append(SimVehicle(v.sysid, "usv", initial_usv_state(x, y, yaw), usv_params, usv_limits,
-                                       (0.0, 0.0), key))
+                                       (0.0, 0.0), key, usv_disturbance))
         else:
             vehicles.append(SimVehicle(v.sysid, "uav", initial_uav_state(x, y, z, yaw), uav_params, uav_limits,
-                                       (0.0, 0.0, 0.0, 0.0), key))
+                                       (0.0, 0.0, 0.0, 0.0), key, uav_disturbance))
     return Physics(vehicles, s.time.control_period_s, s.time.physics_substeps, options.fleet_id)
 
 

@@ -1,4 +1,4 @@
-"""Pluggable disturbance models: callables t_s -> acceleration (m/s^2), scenario frame.
+"""Pluggable disturbance models: callables t_s -> acceleration array (m/s^2), scenario frame.
 
 Section 5's disturbances are sums of sinusoids; other models (currents, gusts,
 waves) plug in by returning the same callables.
@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+
+import numpy as np
 
 
 class Sinusoid:
@@ -21,22 +23,24 @@ class Sinusoid:
     def __init__(self, amplitude_m_s2: Sequence[float], frequency_rad_s: Sequence[float],
                  phase_rad: Sequence[float]) -> None:
         self.axes = tuple(zip(amplitude_m_s2, frequency_rad_s, phase_rad))
-        self._cache: dict[float, tuple[float, ...]] = {}
+        self._cache: dict[float, np.ndarray] = {}
 
-    def __call__(self, t_s: float) -> tuple[float, ...]:
+    def __call__(self, t_s: float) -> np.ndarray:
         value = self._cache.get(t_s)
         if value is None:
             if len(self._cache) > 8:
                 self._cache.clear()
-            value = tuple([a * math.cos(w * t_s + p) for a, w, p in self.axes])
+            value = np.array([a * math.cos(w * t_s + p) for a, w, p in self.axes])
+            value.flags.writeable = False
             self._cache[t_s] = value
         return value
 
 
-def zero(dims: int) -> Callable[[float], tuple[float, ...]]:
-    values = (0.0,) * dims
+def zero(dims: int) -> Callable[[float], np.ndarray]:
+    values = np.zeros(dims)
+    values.flags.writeable = False
 
-    def none(t_s: float) -> tuple[float, ...]:
+    def none(t_s: float) -> np.ndarray:
         return values
 
     return none

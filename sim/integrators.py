@@ -1,31 +1,35 @@
-"""Fixed-step integrators over tuples of floats (separate from the models)."""
+"""Fixed-step integrators, separate from the models (compiled with numba).
+
+A model is ``f(t_s, x, u, w, p) -> x'`` with state ``x``, actuator input
+``u``, exogenous disturbance ``w`` and packed parameters ``p``, all float64
+arrays; ``f`` must itself be a numba function. Over a step the actuator input
+is held (zero-order hold) and the disturbance is taken at the start, middle and
+end of the step, where RK4 evaluates the model.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from typing import Any, TypeVar
-
-S = TypeVar("S", bound=tuple)
-
-Derivative = Callable[[float, Sequence[float], Sequence[float], Any], list[float]]
+import numpy as np
+from numba import njit
 
 
-def rk4_step(f: Derivative, t_s: float, x: S, u: Sequence[float], params: Any, dt_s: float) -> S:
-    """One classical Runge-Kutta step; ``u`` is held over the step (zero-order hold)."""
+@njit(cache=True, inline="always")
+def rk4_step(f, t_s: float, x: np.ndarray, u: np.ndarray, w_start: np.ndarray, w_mid: np.ndarray,
+             w_end: np.ndarray, p: np.ndarray, dt_s: float) -> np.ndarray:
+    """One classical Runge-Kutta step of ``dt_s``."""
     h2 = 0.5 * dt_s
-    k1 = f(t_s, x, u, params)
-    k2 = f(t_s + h2, [a + h2 * b for a, b in zip(x, k1)], u, params)
-    k3 = f(t_s + h2, [a + h2 * b for a, b in zip(x, k2)], u, params)
-    k4 = f(t_s + dt_s, [a + dt_s * b for a, b in zip(x, k3)], u, params)
-    h6 = dt_s / 6.0
-    values = [a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
-    make = getattr(x, "_make", None)
-    return make(values) if make is not None else tuple(values)  # type: ignore[return-value]
+    k1 = f(t_s, x, u, w_start, p)
+    k2 = f(t_s + h2, x + h2 * k1, u, w_mid, p)
+    k3 = f(t_s + h2, x + h2 * k2, u, w_mid, p)
+    k4 = f(t_s + dt_s, x + dt_s * k3, u, w_end, p)
+    return x + (dt_s / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-def integrate(f: Derivative, t0_s: float, x0: S, u: Sequence[float], params: Any, dt_s: float, steps: int) -> S:
-    """``steps`` RK4 steps of ``dt_s`` from ``(t0_s, x0)`` with ``u`` held."""
-    x = x0
+@njit(cache=True)
+def integrate(f, t0_s: float, x0: np.ndarray, u: np.ndarray, w: np.ndarray, p: np.ndarray, dt_s: float,
+              steps: int) -> np.ndarray:
+    """``steps`` RK4 steps of ``dt_s`` from ``(t0_s, x0)`` with constant ``u`` and ``w``."""
+    x = x0.copy()
     for k in range(steps):
-        x = rk4_step(f, t0_s + k * dt_s, x, u, params, dt_s)
+        x = rk4_step(f, t0_s + k * dt_s, x, u, w, w, w, p, dt_s)
     return x

@@ -8,14 +8,20 @@ saturates it to the actuator limits, integrates one control period in
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+
+import numpy as np
 
 from comms import keys
 from comms.frames import wrap_angle_rad
 from comms.messages import ActuatorCommand, Message, UavStateMsg, UsvStateMsg
-from sim.integrators import rk4_step
-from sim.uav import UavParams, UavState, uav_derivative
-from sim.usv import UsvParams, UsvState, usv_derivative
+from sim.disturbances import zero
+from sim.uav import UavParams, UavState, uav_rk4_step
+from sim.usv import UsvParams, UsvState, usv_rk4_step
+
+_STEPPERS = {"usv": usv_rk4_step, "uav": uav_rk4_step}
+_DISTURBANCE_DIMS = {"usv": 2, "uav": 3}
 
 
 @dataclass(frozen=True, slots=True)
@@ -27,17 +33,40 @@ class ActuatorLimits:
         return tuple([min(hi, max(lo, v)) for v, lo, hi in zip(values, self.lower, self.upper)])
 
 
-@dataclass(slots=True)
 class SimVehicle:
-    sysid: int
-    kind: str
-    state: tuple
-    params: UsvParams | UavParams
-    limits: ActuatorLimits
-    command: tuple[float, ...]
-    key: str
-    fresh: bool = False
-    missed_commands: int = 0
+    """One simulated vehicle: its state, plant parameters, actuator limits and held command."""
+
+    def __init__(self, sysid: int, kind: str, state: tuple, params: UsvParams | UavParams,
+                 limits: ActuatorLimits, command: tuple[float, ...], key: str,
+                 disturbance: Callable[[float], np.ndarray] | None = None) -> None:
+        self.sysid = sysid
+        self.kind = kind
+        self.state = np.array(state, dtype=np.float64)
+        self.params = params
+        self.packed_params = params.packed()
+        self.limits = limits
+        self.command = tuple(command)
+        self._command_array = np.array(self.command, dtype=np.float64)
+        self.key = key
+        self.disturbance = disturbance if disturbance is not None else zero(_DISTURBANCE_DIMS[kind])
+        self.stepper = _STEPPERS[kind]
+        self.fresh = False
+        self.missed_commands = 0
+
+    def hold(self, command: tuple[float, ...]) -> None:
+        """Saturate and hold a new actuator command."""
+        self.command = self.limits.clamp(command)
+        self._command_array = np.array(self.command, dtype=np.float64)
+
+    def advance(self, t_s: float, dt_s: float) -> None:
+        """One RK4 step with the held command and the disturbance sampled where RK4 needs it."""
+        w = self.disturbance
+        self.state = self.stepper(t_s, self.state, self._command_array, w(t_s), w(t_s + 0.5 * dt_s),
+                                  w(t_s + dt_s), self.packed_params, dt_s)
+
+    def named_state(self) -> UsvState | UavState:
+        values = self.state.tolist()
+        return UsvState(*values) if self.kind == "usv" else UavState(*values)
 
 
 class Physics:
@@ -61,25 +90,22 @@ class Physics:
             if isinstance(msg, ActuatorCommand):
                 v = self.vehicles.get(msg.sysid)
                 if v is not None and len(msg.values) == len(v.command):
-                    v.command = v.limits.clamp(msg.values)
+                    v.hold(msg.values)
                     v.fresh = True
         h = self.dt_s / self.substeps
         for v in self.vehicles.values():
             if not v.fresh:
                 v.missed_commands += 1
             v.fresh = False
-            f = usv_derivative if v.kind == "usv" else uav_derivative
-            x = v.state
             for k in range(self.substeps):
-                x = rk4_step(f, self.time_s + k * h, x, v.command, v.params, h)
-            v.state = x
+                v.advance(self.time_s + k * h, h)
         self.tick += 1
         self.time_s = self.tick * self.dt_s
         return self.states()
 
 
 def _state_message(v: SimVehicle, t_s: float) -> Message:
-    s = v.state
+    s = v.state.tolist()
     if v.kind == "usv":
         return UsvStateMsg(v.sysid, t_s, s[0], s[1], wrap_angle_rad(s[2]), s[3], s[4], s[5])
     return UavStateMsg(v.sysid, t_s, (s[0], s[1], s[2]), (s[3], s[4], s[5]), (s[6], s[7], s[8]), (s[9], s[10], s[11]))

@@ -1,19 +1,28 @@
 """USV 3-DOF plant, eqs. (5)-(7) with Table 1's CyberShip II hydrodynamics.
 
-State (earth frame x, y horizontal; yaw from +x towards +y; body velocities):
-``UsvState(x_m, y_m, yaw_rad, surge_m_s, sway_m_s, yaw_rate_rad_s)``.
-Input: ``(surge_force_n, yaw_moment_n_m)``; no sway actuator (underactuated).
+State (scenario frame, ENU: x east, y north; yaw from +x towards +y; body
+velocities forward/left), in this order: see :class:`UsvState`.
+Input ``u`` = (surge_force_n, yaw_moment_n_m): no sway actuator
+(underactuated). Disturbance ``w`` = the earth-frame acceleration (x, y) at the
+hull centre, m/s^2.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import numpy as np
+from numba import njit
+
+from sim.integrators import rk4_step
+
 
 class UsvState(NamedTuple):
+    """The slots of a USV state vector, in order."""
+
     x_m: float
     y_m: float
     yaw_rad: float
@@ -23,12 +32,10 @@ class UsvState(NamedTuple):
 
 
 class UsvInput(NamedTuple):
+    """The slots of a USV actuator vector, in order."""
+
     surge_force_n: float
     yaw_moment_n_m: float
-
-
-def _no_disturbance(t_s: float) -> tuple[float, float]:
-    return (0.0, 0.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,59 +55,51 @@ class UsvParams:
     yaw_quadratic_damping_kg_m2: float
     yaw_sway_cross_term_kg_m: float
     sway_yaw_coupling_kg_m: float
-    disturbance_m_s2: Callable[[float], tuple[float, float]] = _no_disturbance
+
+    def packed(self) -> np.ndarray:
+        """The coefficients as one array, in declaration order (what the kernels unpack)."""
+        return np.array(dataclasses.astuple(self), dtype=np.float64)
 
 
-def hydrodynamic_forces(
-    surge_m_s: float, sway_m_s: float, yaw_rate_rad_s: float, p: UsvParams
-) -> tuple[float, float, float]:
+@njit(cache=True)
+def hydrodynamic_forces(surge_m_s: float, sway_m_s: float, yaw_rate_rad_s: float,
+                        p: np.ndarray) -> tuple[float, float, float]:
     """Table 1's f_mu (N), f_v (N), f_r (N m): damping plus Coriolis terms."""
+    (m_u, m_v, _m_r, d_u1, d_u2, d_u3, d_v1, d_v2, d_vr, d_r1, d_r2, c_vr, m_23) = p
     u, v, r = surge_m_s, sway_m_s, yaw_rate_rad_s
-    m_u, m_v = p.surge_mass_kg, p.sway_mass_kg
-    f_u = (
-        -p.surge_cubic_damping_kg_s_m2 * u * u * u
-        - p.surge_quadratic_damping_kg_m * abs(u) * u
-        - p.surge_linear_damping_kg_s * u
-        + m_v * v * r
-        + p.sway_yaw_coupling_kg_m * r * r
-    )
-    f_v = (
-        -p.sway_quadratic_damping_kg_m * abs(v) * v
-        - p.sway_linear_damping_kg_s * v
-        - p.sway_yaw_cross_damping_kg * v * abs(r)
-        - m_u * u * r
-    )
-    f_r = (
-        -p.yaw_quadratic_damping_kg_m2 * abs(r) * r
-        - p.yaw_linear_damping_kg_m2_s * r
-        + p.yaw_sway_cross_term_kg_m * abs(v) * r
-        + (m_u - m_v) * u * v
-        - p.sway_yaw_coupling_kg_m * u * r
-    )
+    f_u = -d_u3 * u * u * u - d_u2 * abs(u) * u - d_u1 * u + m_v * v * r + m_23 * r * r
+    f_v = -d_v2 * abs(v) * v - d_v1 * v - d_vr * v * abs(r) - m_u * u * r
+    f_r = -d_r2 * abs(r) * r - d_r1 * r + c_vr * abs(v) * r + (m_u - m_v) * u * v - m_23 * u * r
     return f_u, f_v, f_r
 
 
-def usv_derivative(t_s: float, x: Sequence[float], u: Sequence[float], p: UsvParams) -> list[float]:
-    """d/dt of :class:`UsvState` for input :class:`UsvInput`.
+@njit(cache=True)
+def usv_derivative(t_s: float, x: np.ndarray, u: np.ndarray, w: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """d/dt of the state (:class:`UsvState` slots) for actuators ``u`` (:class:`UsvInput`) and disturbance ``w``.
 
-    The disturbance ``p.disturbance_m_s2(t)`` is an earth-frame acceleration at
-    the hull centre (the project's reading of w_xy in eq. 15): it is rotated into
-    surge/sway and applied as m * w on each axis, with no yaw moment.
+    The disturbance is an earth-frame acceleration at the hull centre (the
+    project's reading of w_xy in eq. 15): rotated into surge/sway and applied as
+    m * w on each axis, with no yaw moment.
     """
-    _, _, yaw, surge, sway, r = x
+    yaw, surge, sway, r = x[2], x[3], x[4], x[5]
+    tau_u, tau_r, wx, wy = u[0], u[1], w[0], w[1]
     c, s = math.cos(yaw), math.sin(yaw)
     f_u, f_v, f_r = hydrodynamic_forces(surge, sway, r, p)
-    wx, wy = p.disturbance_m_s2(t_s)
-    w_surge = c * wx + s * wy
-    w_sway = -s * wx + c * wy
-    return [
-        surge * c - sway * s,
-        surge * s + sway * c,
-        r,
-        (f_u + u[0]) / p.surge_mass_kg + w_surge,
-        f_v / p.sway_mass_kg + w_sway,
-        (f_r + u[1]) / p.yaw_inertia_kg_m2,
-    ]
+    out = np.empty(6)
+    out[0] = surge * c - sway * s
+    out[1] = surge * s + sway * c
+    out[2] = r
+    out[3] = (f_u + tau_u) / p[0] + c * wx + s * wy
+    out[4] = f_v / p[1] - s * wx + c * wy
+    out[5] = (f_r + tau_r) / p[2]
+    return out
+
+
+@njit(cache=True)
+def usv_rk4_step(t_s: float, x: np.ndarray, u: np.ndarray, w_start: np.ndarray, w_mid: np.ndarray,
+                 w_end: np.ndarray, p: np.ndarray, dt_s: float) -> np.ndarray:
+    """One RK4 step of the USV model."""
+    return rk4_step(usv_derivative, t_s, x, u, w_start, w_mid, w_end, p, dt_s)
 
 
 def hand_point(state: UsvState, hand_point_distance_m: float) -> tuple[float, float]:

@@ -9,9 +9,8 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from sim.integrators import rk4_step
 from sim.uav import thrust_direction
-from sim.usv import UsvState, hand_point, usv_derivative
+from sim.usv import UsvState, hand_point, usv_derivative, usv_rk4_step
 from comms.frames import wrap_angle_rad
 from vehicles.attitude import desired_attitude
 from vehicles.hand_point import actuators_to_hand_point, hand_point_kinematics, hand_point_to_actuators
@@ -50,7 +49,8 @@ def test_hand_point_actuators_give_the_plant_the_asked_acceleration(yaw, usv_par
     surge, moment = hand_point_to_actuators(fx, fy, yaw, usv_params.surge_mass_kg, usv_params.yaw_inertia_kg_m2,
                                             HAND_POINT_M)
     state = UsvState(0.0, 0.0, yaw, 0.0, 0.0, 0.0)
-    _, _, _, du, dv, dr = usv_derivative(0.0, state, (surge, moment), usv_params)
+    _, _, _, du, dv, dr = usv_derivative(0.0, np.array(state), np.array([surge, moment]), np.zeros(2),
+                                         usv_params.packed())
     c, s = math.cos(yaw), math.sin(yaw)
     # d/dt of the hand-point velocity at u = v = r = 0: (du c - (dv + L dr) s, du s + (dv + L dr) c).
     ax = du * c - (dv + HAND_POINT_M * dr) * s
@@ -64,10 +64,11 @@ def test_hand_point_kinematics_matches_finite_difference_along_a_trajectory(usv_
     """The hand-point velocity of hand_point_kinematics equals d/dt of the hand-point position of a turning USV."""
     dt = 1e-3
     state = UsvState(5.0, -3.0, 1.2, 0.8, 0.05, 0.0)
-    command = (15.0, 0.8)  # surge force and yaw moment: the boat accelerates and turns (v, r non-zero)
+    command, calm = np.array([15.0, 0.8]), np.zeros(2)  # surge force, yaw moment: accelerates and turns
+    params = usv_params.packed()
     states = [state]
     for k in range(6000):  # 6 s, a good part of a turn
-        state = rk4_step(usv_derivative, k * dt, state, command, usv_params, dt)
+        state = UsvState(*usv_rk4_step(k * dt, np.array(state), command, calm, calm, calm, params, dt))
         states.append(state)
     assert abs(states[-1].yaw_rad - states[0].yaw_rad) > 1.0  # really turned
     checked = 0

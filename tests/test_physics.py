@@ -8,11 +8,13 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from numba import njit
+
 from comms.messages import ActuatorCommand, UsvStateMsg
-from sim.integrators import integrate, rk4_step
+from sim.integrators import integrate
 from sim.physics import ActuatorLimits, Physics, SimVehicle, initial_uav_state, initial_usv_state
-from sim.uav import uav_derivative
-from sim.usv import UsvState, usv_derivative
+from sim.uav import UavState, uav_derivative
+from sim.usv import UsvState, usv_derivative, usv_rk4_step
 
 DT_S = 0.01  # case1.toml: control_rate_hz = 100, physics_substeps = 1
 
@@ -39,7 +41,8 @@ def test_usv_surge_decays_as_table1_hydrodynamics_predict(usv_params):
     state = UsvState(x0, y0, yaw, u0, 0.0, 0.0)
     steps_per_s = round(1.0 / DT_S)
     for second in range(1, 11):
-        state = integrate(usv_derivative, (second - 1) * 1.0, state, (0.0, 0.0), usv_params, DT_S, steps_per_s)
+        state = UsvState(*integrate(usv_derivative, (second - 1) * 1.0, np.array(state), np.zeros(2), np.zeros(2),
+                                    usv_params.packed(), DT_S, steps_per_s))
         s_ref, u_ref = reference.sol(float(second))
         # RK4 at dt = 0.01 on a system whose fastest rate is ~1.7 /s: local error
         # ~(1.7 * 0.01)^5 / 120 per step, observed global error ~1e-13 m/s and
@@ -62,7 +65,9 @@ def test_uav_hovers_with_weight_thrust_and_no_torque(uav_params):
     """With thrust m g and zero torques (no disturbance) the UAV stays put and level for 10 s."""
     start = initial_uav_state(1.0, -2.0, 8.0, 0.0)
     thrust = uav_params.mass_kg * uav_params.gravity_m_s2
-    end = integrate(uav_derivative, 0.0, start, (thrust, 0.0, 0.0, 0.0), uav_params, DT_S, 1000)
+    hover = np.array([thrust, 0.0, 0.0, 0.0])  # thrust m g, no torque; no disturbance below
+    end = UavState(*integrate(uav_derivative, 0.0, np.array(start), hover, np.zeros(3), uav_params.packed(), DT_S,
+                              1000))
     drift = math.dist((end.x_m, end.y_m, end.z_m), (start.x_m, start.y_m, start.z_m))
     # Only floating-point residue of (m g)/m - g (~1e-15 m/s^2) can move it:
     # 0.5 * 1e-15 * 10^2 ~ 1e-13 m; 1e-9 m is the brief's bound.
@@ -72,14 +77,16 @@ def test_uav_hovers_with_weight_thrust_and_no_torque(uav_params):
     assert (end.roll_rate_rad_s, end.pitch_rate_rad_s, end.yaw_rate_rad_s) == (0.0, 0.0, 0.0)
 
 
-def _oscillator(t_s, x, u, p):
+@njit
+def _oscillator(t_s, x, u, w, p):
     """x'' = -x as [x, x']."""
-    return [x[1], -x[0]]
+    return np.array([x[1], -x[0]])
 
 
-def _gaussian(t_s, x, u, p):
+@njit
+def _gaussian(t_s, x, u, w, p):
     """x' = -2 t x, x(0) = 1: x = exp(-t^2); exercises the stage times."""
-    return [-2.0 * t_s * x[0]]
+    return np.array([-2.0 * t_s * x[0]])
 
 
 @pytest.mark.parametrize(
@@ -95,7 +102,7 @@ def test_rk4_converges_at_fourth_order(f, x0, exact):
     t_end = 2.0
     errors = []
     for steps in (40, 80, 160):
-        x = integrate(f, 0.0, x0, (), None, t_end / steps, steps)
+        x = integrate(f, 0.0, np.array(x0), np.zeros(0), np.zeros(0), np.zeros(0), t_end / steps, steps)
         errors.append(abs(x[0] - exact(t_end)))
     orders = [math.log2(errors[i] / errors[i + 1]) for i in range(len(errors) - 1)]
     # Errors here are 1e-7..1e-10, far above roundoff (1e-16), so the observed
@@ -160,9 +167,11 @@ def test_physics_step_integrates_the_plant_with_the_command(usv_params):
     node = _usv_node(usv_params)
     out = _usv_state(node.step([ActuatorCommand(2, 0.0, (30.0, 2.0))]))
     h = DT_S / 2
-    x = initial_usv_state(0.0, 0.0, 0.3)
+    x = np.array(initial_usv_state(0.0, 0.0, 0.3))
+    command, calm = np.array([30.0, 2.0]), np.zeros(2)  # the command, no disturbance
     for k in range(2):
-        x = rk4_step(usv_derivative, k * h, x, (30.0, 2.0), usv_params, h)
+        x = usv_rk4_step(k * h, x, command, calm, calm, calm, usv_params.packed(), h)
+    x = UsvState(*x)
     # Same operations in the same order: agreement to the last bit is expected;
     # 1e-15 only absorbs the heading wrap of the message.
     assert (out.x_m, out.y_m, out.surge_m_s, out.sway_m_s, out.yaw_rate_rad_s) == pytest.approx(

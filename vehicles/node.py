@@ -53,10 +53,10 @@ class VehicleNode:
     def step(self, inbox: list[Message]) -> list[tuple[str, Message]]:
         state = None
         for msg in inbox:
-            if isinstance(msg, self.state_type):
-                state = msg
-            elif isinstance(msg, PositionBroadcast):
+            if isinstance(msg, PositionBroadcast):
                 self.guidance.heard(msg.sysid, msg.time_s, msg.x_m, msg.y_m, msg.vx_m_s, msg.vy_m_s)
+            elif isinstance(msg, self.state_type):
+                state = msg
             elif isinstance(msg, LeaderSetpoint):
                 self.leader = msg
             elif isinstance(msg, ObstacleSet):

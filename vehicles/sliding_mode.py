@@ -7,10 +7,14 @@ Both see the plant as  v' = F + G Q(tau) + Gamma  with G the nominal input gain
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
-from vehicles.rbf import RbfFeatures
+import numpy as np
+from numba import njit
+
+from vehicles.rbf import RbfFeatures, gaussian_features
 
 
 @dataclass(frozen=True, slots=True)
@@ -28,13 +32,54 @@ class SlidingModeGains:
     nn_gamma: float
     nn_leakage: float
 
+    def packed(self) -> np.ndarray:
+        """The gains as one array, in declaration order (what the kernel unpacks)."""
+        return np.array(dataclasses.astuple(self), dtype=np.float64)
 
+
+@njit(cache=True)
 def switching(s: float, boundary_layer: float) -> float:
     """sgn(s), or its saturated boundary-layer version when ``boundary_layer`` > 0."""
     if boundary_layer > 0.0:
         x = s / boundary_layer
         return 1.0 if x > 1.0 else (-1.0 if x < -1.0 else x)
     return 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
+
+
+# Slots of the adaptive controller's state vector.
+INTEGRAL_ERROR, MU_HAT, DISTURBANCE_ESTIMATE = 0, 1, 2
+
+
+@njit(cache=True)
+def adaptive_sliding_mode_step(state: np.ndarray, weights: np.ndarray, centres: np.ndarray, inv_width_sq: float,
+                               gains: np.ndarray, velocity: float, command: float, command_rate: float,
+                               input_gain: float, dt_s: float) -> float:
+    """One step of eqs. (39), (46), (48)-(50); updates ``state`` and ``weights`` in place, returns tau."""
+    (c, l_gain, eta, boundary_layer, rho, varsigma, mu_gamma, _mu_initial, mu_min, mu_max,
+     nn_gamma, nn_leakage) = gains
+    e = velocity - command
+    integral = state[INTEGRAL_ERROR] + e * dt_s
+    state[INTEGRAL_ERROR] = integral
+    s = c * integral + e
+    n = centres.shape[0]
+    h = np.empty(n)
+    gaussian_features(e, velocity, centres, inv_width_sq, h)
+    rate = dt_s * nn_gamma
+    decay = 1.0 - rate * nn_leakage
+    step = rate * s
+    d_hat = 0.0
+    for j in range(n):
+        wj = weights[j]
+        d_hat += wj * h[j]
+        weights[j] = decay * wj + step * h[j]
+    state[DISTURBANCE_ESTIMATE] = d_hat
+    kappa = l_gain * s + eta * switching(s, boundary_layer) + 0.5 * input_gain * s + d_hat + c * e - command_rate
+    mu = state[MU_HAT]
+    smk = s * mu * kappa
+    tau = -(s * mu * mu * kappa * kappa) / (abs(smk) + rho) / input_gain
+    mu += dt_s * mu_gamma * (abs(s * kappa) - varsigma * mu)
+    state[MU_HAT] = min(mu_max, max(mu_min, mu))
+    return tau
 
 
 class AdaptiveQuantizedSlidingMode:
@@ -44,46 +89,32 @@ class AdaptiveQuantizedSlidingMode:
     tau = -G^-1 s mu^2 kappa^2 / (|s mu kappa| + rho), mu' = gamma1 |s kappa| -
     gamma1 varsigma mu; mu is kept in [mu_min, mu_max] by projection. The RBF
     weights follow W' = gamma3 (s h - k W) (sigma modification with leakage k).
+    The arithmetic is compiled (numba) in :func:`adaptive_sliding_mode_step`.
     """
 
     def __init__(self, gains: SlidingModeGains, features: RbfFeatures) -> None:
         self.g = gains
+        self._packed = gains.packed()
         self.features = features
-        self.integral_error = 0.0
-        self.mu_hat = gains.mu_initial
-        self.weights = [0.0] * len(features)
-        self.disturbance_estimate = 0.0
+        self.state = np.array([0.0, gains.mu_initial, 0.0])
+        self.weights = np.zeros(len(features))
+
+    @property
+    def mu_hat(self) -> float:
+        return float(self.state[MU_HAT])
+
+    @property
+    def integral_error(self) -> float:
+        return float(self.state[INTEGRAL_ERROR])
+
+    @property
+    def disturbance_estimate(self) -> float:
+        return float(self.state[DISTURBANCE_ESTIMATE])
 
     def step(self, velocity: float, command: float, command_rate: float, input_gain: float, dt_s: float) -> float:
-        g = self.g
-        e = velocity - command
-        self.integral_error += e * dt_s
-        s = g.c_per_s * self.integral_error + e
-        h = self.features((e, velocity))
-        w = self.weights
-        rate = dt_s * g.nn_gamma
-        decay = 1.0 - rate * g.nn_leakage
-        step = rate * s
-        d_hat = 0.0
-        for j, hj in enumerate(h):
-            wj = w[j]
-            d_hat += wj * hj
-            w[j] = decay * wj + step * hj
-        self.disturbance_estimate = d_hat
-        kappa = (
-            g.l_per_s * s
-            + g.eta_m_s2 * switching(s, g.boundary_layer_m_s)
-            + 0.5 * input_gain * s
-            + d_hat
-            + g.c_per_s * e
-            - command_rate
-        )
-        mu = self.mu_hat
-        smk = s * mu * kappa
-        tau = -(s * mu * mu * kappa * kappa) / (abs(smk) + g.rho) / input_gain
-        mu += dt_s * g.mu_gamma * (abs(s * kappa) - g.mu_varsigma * mu)
-        self.mu_hat = min(g.mu_max, max(g.mu_min, mu))
-        return tau
+        return adaptive_sliding_mode_step(self.state, self.weights, self.features.centres,
+                                          self.features.inv_width_sq, self._packed, velocity, command,
+                                          command_rate, input_gain, dt_s)
 
 
 class BaselineSlidingMode:
