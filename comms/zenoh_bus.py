@@ -27,6 +27,15 @@ Counters, per concrete key, on both sides (``ZenohBus.counters()``):
 of this bus received, readable or not (a payload matching two subscriptions
 counts twice); ``decode_errors`` for those dropped because ``decode`` failed.
 So ``messages_received - decode_errors`` is what the drains return.
+
+Lifecycle: zenoh-python serves each Python callback from a non-daemon thread
+that ends only when its subscriber (or matching listener) is undeclared or the
+session closed, so a process that leaves them declared never exits (the
+interpreter joins those threads before ``atexit`` runs; zenoh-python issue
+#434). Call :meth:`ZenohBus.close` (or use the bus as a context manager) and
+then close the session. As a safety net every bus still open is closed by
+CPython's pre-join shutdown hook (``threading._register_atexit``) when the
+interpreter has it.
 """
 
 from __future__ import annotations
@@ -34,6 +43,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
+import weakref
 from collections import deque
 from collections.abc import Callable, Sequence
 from typing import Any, Generic, TypeVar
@@ -49,6 +59,32 @@ log = logging.getLogger(__name__)
 
 COUNTER_NAMES = ("messages_sent", "bytes_sent", "messages_received", "bytes_received", "decode_errors")
 _SENT, _BYTES_SENT, _RECEIVED, _BYTES_RECEIVED, _DECODE_ERRORS = range(len(COUNTER_NAMES))
+
+
+_live_buses: weakref.WeakSet[ZenohBus[Any]] = weakref.WeakSet()
+_shutdown_hook_registered = False
+
+
+def _close_live_buses() -> None:
+    for bus in list(_live_buses):
+        try:
+            bus.close()
+        except Exception:  # at shutdown, nothing is worth a traceback here
+            pass
+
+
+def _track(bus: ZenohBus[Any]) -> None:
+    """Close ``bus`` at interpreter shutdown before the thread join, if still open."""
+    global _shutdown_hook_registered
+    _live_buses.add(bus)
+    if not _shutdown_hook_registered:
+        register = getattr(threading, "_register_atexit", None)  # CPython 3.9+, private
+        if register is not None:
+            try:
+                register(_close_live_buses)
+                _shutdown_hook_registered = True
+            except RuntimeError:  # already shutting down
+                pass
 
 
 def _reason(exc: BaseException) -> str:
@@ -213,6 +249,7 @@ class ZenohBus(Generic[M]):
         self._subscriptions: list[ZenohSubscription[M]] = []
         self._counters: dict[str, list[int]] = {}
         self._closed = False
+        _track(self)
 
     # -- the Bus interface ----------------------------------------------------
 
@@ -299,6 +336,7 @@ class ZenohBus(Generic[M]):
                 entity.undeclare()
             except zenoh.ZError:  # already gone with a closed session
                 pass
+        _live_buses.discard(self)
 
     def __enter__(self) -> ZenohBus[M]:
         return self
