@@ -1,6 +1,49 @@
-"""Frame conversions between the scenario frame and MAVLink's, for the codec.
+"""How each fleet message maps onto MAVLink fields, and the frame conversions that takes.
 
-Scenario (the rest of the project): earth ENU (x east, y north, z up), yaw
+The private half of comms/mavlink_codec.py (which holds the framing and the public
+API); nothing else in the project imports this module, and nothing else sees NED.
+
+Mapping (ENU (x, y, z) -> NED (north, east, down) = (y, x, -z)):
+
+=================== ============================= ==============================================
+message             MAVLink message               fields
+=================== ============================= ==============================================
+UsvStateMsg         ODOMETRY (physics -> vehicle) frame_id LOCAL_NED, child_frame_id BODY_FRD;
+                                                  x, y, z = y, x, 0; q = yaw rotation by
+                                                  pi/2 - yaw; vx, vy, vz = surge, -sway, 0;
+                                                  roll/pitch speed 0, yawspeed = -yaw rate
+UavStateMsg         ODOMETRY (physics -> vehicle) x, y, z = y, x, -z; q of the NED/FRD ZYX
+                                                  angles (roll, -pitch, pi/2 - yaw); vx, vy, vz
+                                                  = earth velocity rotated into body FRD;
+                                                  roll/pitch/yawspeed = body FRD angular
+                                                  velocity of the Euler-angle rates
+ActuatorCommand     HIL_ACTUATOR_CONTROLS         controls[0..n) = values (N, N m), rest 0;
+                                                  flags bits 8-15 = n; mode = armed | HIL
+PositionBroadcast   LOCAL_POSITION_NED            x, y, z = y, x, -z; vx, vy = vy, vx; vz = NaN
+LeaderSetpoint      SET_POSITION_TARGET_LOCAL_NED LOCAL_NED, target 0/0 (broadcast), type_mask
+                                                  YAW_IGNORE | YAW_RATE_IGNORE; z, vz, afz = 0
+ControllerTelemetry DEBUG_FLOAT_ARRAY             name "ctrl", array_id 1, data = [n_raw, n_q,
+                                                  raw..., quantized..., v_north, v_east], rest 0
+ObstacleSet         MISSION_ITEM_INT, one a zone  see :func:`fence_items` (mission protocol)
+=================== ============================= ==============================================
+
+Departures from the fields' conventions, on purpose:
+
+* HIL_ACTUATOR_CONTROLS ``controls`` are documented as normalised -1..1 with a
+  channel map set by the simulated hardware. Here they are the physical values
+  the vehicle commands, in the plant's own channel convention (USV: surge force
+  N, yaw moment N m counter-clockwise from above; UAV: thrust N, roll, pitch,
+  yaw torques N m about body FLU), because the paper's input quantization acts
+  on those: a quantized force of k * 0.2 N must reach the plant as that force,
+  which no normalisation to -1..1 would keep exact. The channel count goes in
+  the ``flags`` bits 8-15, which the dialect leaves undefined (only bit 0,
+  LOCKSTEP, is), so that a command whose last channels are 0 keeps its length.
+* DEBUG_FLOAT_ARRAY is free-form by definition; the layout above is ours.
+* LOCAL_POSITION_NED ``vz`` is NaN: a position broadcast has no vertical speed.
+* ODOMETRY covariances are "unknown" (first element NaN, as the field asks),
+  estimator_type UNKNOWN: the physics sends its state, not an estimate.
+
+Frames. Scenario (the rest of the project): earth ENU (x east, y north, z up), yaw
 from +x (east) towards +y (north), counter-clockwise seen from above; body FLU
 (forward, left, up); attitude as ZYX Euler angles, R_enu_flu = Rz(yaw) Ry(pitch) Rx(roll).
 
@@ -21,15 +64,27 @@ own inverse. tests/test_mavlink_codec.py checks them against rotation matrices.
 
 Quaternions are (w, x, y, z), as MAVLink's ``q`` fields; the functions that read
 one accept any non-zero scale (a float32 quaternion is not exactly unit).
-Only the codec (comms/mavlink_codec.py) uses this module: the rest of the
-project never sees NED.
 """
 
 from __future__ import annotations
 
 import math
+import operator
+import struct
+from typing import Any, NamedTuple
+
+from pymavlink.dialects.v20 import common as mavlink2
 
 from comms.frames import wrap_angle_rad
+from comms.messages import (
+    ActuatorCommand,
+    ControllerTelemetry,
+    LeaderSetpoint,
+    Message,
+    PositionBroadcast,
+    UavStateMsg,
+    UsvStateMsg,
+)
 
 HALF_PI = 0.5 * math.pi
 
@@ -68,14 +123,19 @@ def yaw_ned_to_enu(yaw_ned_rad: float) -> float:
     return wrap_angle_rad(HALF_PI - yaw_ned_rad)
 
 
+def _wrapped(angle_rad: float) -> float:
+    """``angle_rad`` itself when already in [-pi, pi) (wrap_angle_rad would round it), else wrapped."""
+    return angle_rad if -math.pi <= angle_rad < math.pi else wrap_angle_rad(angle_rad)
+
+
 def euler_enu_to_ned(roll_rad: float, pitch_rad: float, yaw_rad: float) -> Vec3:
-    """NED/FRD ZYX angles of the ENU/FLU ZYX angles: (roll, -pitch, pi/2 - yaw), roll and yaw wrapped."""
-    return (wrap_angle_rad(roll_rad), -pitch_rad, yaw_enu_to_ned(yaw_rad))
+    """NED/FRD ZYX angles of the ENU/FLU ZYX angles: (roll, -pitch, pi/2 - yaw), roll and yaw in [-pi, pi)."""
+    return (_wrapped(roll_rad), -pitch_rad, yaw_enu_to_ned(yaw_rad))
 
 
 def euler_ned_to_enu(roll_rad: float, pitch_rad: float, yaw_rad: float) -> Vec3:
     """ENU/FLU ZYX angles of the NED/FRD ZYX angles (the inverse of :func:`euler_enu_to_ned`)."""
-    return (wrap_angle_rad(roll_rad), -pitch_rad, yaw_ned_to_enu(yaw_rad))
+    return (_wrapped(roll_rad), -pitch_rad, yaw_ned_to_enu(yaw_rad))
 
 
 def euler_rates_enu_to_ned(roll_rate: float, pitch_rate: float, yaw_rate: float) -> Vec3:
@@ -162,3 +222,214 @@ def euler_rates_from_body_rates(roll_rad: float, pitch_rad: float, p: float, q: 
     cp, sp = math.cos(pitch_rad), math.sin(pitch_rad)
     a = (sr * q + cr * r) / cp
     return (p + sp * a, cr * q - sr * r, a)
+
+
+# --- messages <-> MAVLink field values -----------------------------------------------------------
+
+MAX_ACTUATOR_CHANNELS = 16
+TELEMETRY_NAME = "ctrl"
+TELEMETRY_ARRAY_ID = 1
+TELEMETRY_CAPACITY = 58 - 4  # DEBUG_FLOAT_ARRAY data[58] less two counts and two velocity components
+LEADER_TYPE_MASK = mavlink2.POSITION_TARGET_TYPEMASK_YAW_IGNORE | mavlink2.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+ACTUATOR_MODE = mavlink2.MAV_MODE_FLAG_SAFETY_ARMED | mavlink2.MAV_MODE_FLAG_HIL_ENABLED
+MIN_COS_PITCH = 1e-4  # a UAV pitch up to pi/2 - 1e-4 rad travels
+
+_LOCAL_NED = mavlink2.MAV_FRAME_LOCAL_NED
+_BODY_FRD = mavlink2.MAV_FRAME_BODY_FRD
+_LEADER_USED_BITS = 0x3FF  # position, velocity, acceleration ignore bits and FORCE_SET must be clear
+_NAN = math.nan
+_COVARIANCES_UNKNOWN = (_NAN,) + (0.0,) * 20 + (_NAN,) + (0.0,) * 20
+_TELEMETRY_NAME_B = TELEMETRY_NAME.encode()
+_F4 = struct.Struct("<4f")
+
+
+class CodecError(ValueError):
+    """A frame that is not a valid fleet message, or a message that cannot be framed."""
+
+
+class Wire(NamedTuple):
+    """What framing needs of one MAVLink message type."""
+
+    msgid: int
+    name: str
+    crc_extra: bytes
+    layout: struct.Struct  # the payload in wire (size-sorted) order, extensions included
+
+
+def _wire(cls: Any) -> Wire:
+    return Wire(cls.id, cls.msgname, bytes((cls.crc_extra,)), cls.unpacker)
+
+
+ODOMETRY = _wire(mavlink2.MAVLink_odometry_message)
+HIL_ACTUATOR_CONTROLS = _wire(mavlink2.MAVLink_hil_actuator_controls_message)
+LOCAL_POSITION_NED = _wire(mavlink2.MAVLink_local_position_ned_message)
+SET_POSITION_TARGET_LOCAL_NED = _wire(mavlink2.MAVLink_set_position_target_local_ned_message)
+DEBUG_FLOAT_ARRAY = _wire(mavlink2.MAVLink_debug_float_array_message)
+
+
+def _usec(time_s: float) -> int:
+    t = round(time_s * 1e6)
+    if not 0 <= t < 1 << 64:
+        raise CodecError(f"time {time_s!r} s does not fit a uint64 count of microseconds")
+    return t
+
+
+def _msec(time_s: float) -> int:
+    t = round(time_s * 1e3)
+    if not 0 <= t < 1 << 32:
+        raise CodecError(f"time {time_s!r} s does not fit a uint32 count of milliseconds")
+    return t
+
+
+def valid_id(value: Any, what: str) -> int:
+    """A MAVLink system or component id (1..255, any integer type), as an int, or CodecError."""
+    try:
+        ident = operator.index(value)
+    except TypeError:
+        ident = 0
+    if isinstance(value, bool) or not 1 <= ident <= 255:
+        raise CodecError(f"{what} {value!r} is not a MAVLink id (1..255)")
+    return ident
+
+
+def _attitude(q: tuple) -> tuple[float, float, float, Mat3]:
+    """NED/FRD (roll, pitch, yaw) and R_ned_frd of a float32 quaternion: the same on both sides of the wire."""
+    roll, pitch, yaw = euler_from_quaternion(*q)
+    if math.cos(pitch) < MIN_COS_PITCH:
+        raise CodecError(f"pitch {pitch!r} rad is within {MIN_COS_PITCH} rad of +-pi/2, where "
+                         "Euler-angle rates do not follow from body rates")
+    return roll, pitch, yaw, rotation_from_quaternion(*q)
+
+
+# Each _to_* returns (wire, source system of the frame, field values in wire order); each _from_*
+# takes those values, the frame's source system (a vehicle's own messages: its sysid) and decode's
+# sysid and state_type arguments (used by ODOMETRY only).
+
+
+def _to_usv(source_system: int, m: UsvStateMsg) -> tuple[Wire, int, tuple]:
+    valid_id(m.sysid, "UsvStateMsg.sysid")  # not on the wire, but the receiver must be able to name it
+    half = 0.5 * yaw_enu_to_ned(m.yaw_rad)
+    return ODOMETRY, source_system, (
+        _usec(m.time_s), m.y_m, m.x_m, 0.0,
+        math.cos(half), 0.0, 0.0, math.sin(half),
+        m.surge_m_s, -m.sway_m_s, 0.0,
+        0.0, 0.0, -m.yaw_rate_rad_s,
+        *_COVARIANCES_UNKNOWN, _LOCAL_NED, _BODY_FRD, 0, mavlink2.MAV_ESTIMATOR_TYPE_UNKNOWN, 0)
+
+
+def _to_uav(source_system: int, m: UavStateMsg) -> tuple[Wire, int, tuple]:
+    valid_id(m.sysid, "UavStateMsg.sysid")
+    x, y, z = m.position_m
+    vx, vy, vz = m.velocity_m_s
+    # Rotate with the float32 quaternion the receiver will hold, so that it rotates back exactly.
+    q = _F4.unpack(_F4.pack(*quaternion_from_euler(*euler_enu_to_ned(*m.attitude_rad))))
+    roll, pitch, _, r_ned_frd = _attitude(q)
+    v_frd = rotate_transposed(r_ned_frd, enu_to_ned(vx, vy, vz))
+    w_frd = body_rates_from_euler_rates(roll, pitch, *euler_rates_enu_to_ned(*m.attitude_rate_rad_s))
+    return ODOMETRY, source_system, (
+        _usec(m.time_s), y, x, -z, *q, *v_frd, *w_frd,
+        *_COVARIANCES_UNKNOWN, _LOCAL_NED, _BODY_FRD, 0, mavlink2.MAV_ESTIMATOR_TYPE_UNKNOWN, 0)
+
+
+def _from_odometry(v: tuple, src: int, sysid: Any, state_type: Any) -> Message:
+    if v[56] != _LOCAL_NED or v[57] != _BODY_FRD:
+        raise CodecError(f"ODOMETRY in frames {v[56]}/{v[57]}, expected LOCAL_NED/BODY_FRD")
+    if state_type is not UsvStateMsg and state_type is not UavStateMsg:
+        raise CodecError("an ODOMETRY frame needs state_type=UsvStateMsg or UavStateMsg (the vehicle's kind)")
+    if sysid is None:
+        raise CodecError("an ODOMETRY frame does not carry the vehicle's sysid: pass sysid= from the key")
+    sysid = valid_id(sysid, "sysid")
+    if state_type is UsvStateMsg:
+        _, _, yaw = euler_from_quaternion(*v[4:8])
+        return UsvStateMsg(sysid=sysid, time_s=v[0] / 1e6, x_m=v[2], y_m=v[1], yaw_rad=yaw_ned_to_enu(yaw),
+                           surge_m_s=v[8], sway_m_s=-v[9], yaw_rate_rad_s=-v[13])
+    roll, pitch, yaw, r_ned_frd = _attitude(v[4:8])
+    return UavStateMsg(sysid=sysid, time_s=v[0] / 1e6,
+                       position_m=ned_to_enu(*v[1:4]),
+                       velocity_m_s=ned_to_enu(*rotate(r_ned_frd, v[8:11])),
+                       attitude_rad=euler_ned_to_enu(roll, pitch, yaw),
+                       attitude_rate_rad_s=euler_rates_enu_to_ned(*euler_rates_from_body_rates(roll, pitch, *v[11:14])))
+
+
+def _to_actuators(source_system: int, m: ActuatorCommand) -> tuple[Wire, int, tuple]:
+    values = tuple(m.values)
+    n = len(values)
+    if n > MAX_ACTUATOR_CHANNELS:
+        raise CodecError(f"{n} actuator values, HIL_ACTUATOR_CONTROLS carries {MAX_ACTUATOR_CHANNELS}")
+    return HIL_ACTUATOR_CONTROLS, valid_id(m.sysid, "ActuatorCommand.sysid"), (
+        _usec(m.time_s), n << 8, *values, *(0.0,) * (MAX_ACTUATOR_CHANNELS - n), ACTUATOR_MODE)
+
+
+def _from_actuators(v: tuple, src: int, sysid: Any, state_type: Any) -> Message:
+    n = (v[1] >> 8) & 0xFF
+    if n > MAX_ACTUATOR_CHANNELS:
+        raise CodecError(f"HIL_ACTUATOR_CONTROLS announces {n} channels, it has {MAX_ACTUATOR_CHANNELS}")
+    return ActuatorCommand(sysid=src, time_s=v[0] / 1e6, values=tuple(v[2:2 + n]))
+
+
+def _to_position(source_system: int, m: PositionBroadcast) -> tuple[Wire, int, tuple]:
+    return LOCAL_POSITION_NED, valid_id(m.sysid, "PositionBroadcast.sysid"), (
+        _msec(m.time_s), *enu_to_ned(m.x_m, m.y_m, m.z_m), m.vy_m_s, m.vx_m_s, _NAN)
+
+
+def _from_position(v: tuple, src: int, sysid: Any, state_type: Any) -> Message:
+    x, y, z = ned_to_enu(*v[1:4])
+    return PositionBroadcast(sysid=src, time_s=v[0] / 1e3, x_m=x, y_m=y, z_m=z,
+                             vx_m_s=v[5], vy_m_s=v[4])
+
+
+def _to_setpoint(source_system: int, m: LeaderSetpoint) -> tuple[Wire, int, tuple]:
+    (px, py), (vx, vy), (ax, ay) = m.position_m, m.velocity_m_s, m.acceleration_m_s2
+    return SET_POSITION_TARGET_LOCAL_NED, source_system, (
+        _msec(m.time_s), py, px, 0.0, vy, vx, 0.0, ay, ax, 0.0, 0.0, 0.0,
+        LEADER_TYPE_MASK, 0, 0, _LOCAL_NED)
+
+
+def _from_setpoint(v: tuple, src: int, sysid: Any, state_type: Any) -> Message:
+    if v[15] != _LOCAL_NED:
+        raise CodecError(f"SET_POSITION_TARGET_LOCAL_NED in frame {v[15]}, expected LOCAL_NED")
+    if v[12] & _LEADER_USED_BITS:
+        raise CodecError(f"SET_POSITION_TARGET_LOCAL_NED type_mask 0x{v[12]:x} ignores position, velocity "
+                         "or acceleration (or sets force): not a leader setpoint")
+    return LeaderSetpoint(time_s=v[0] / 1e3, position_m=(v[2], v[1]), velocity_m_s=(v[5], v[4]),
+                          acceleration_m_s2=(v[8], v[7]))
+
+
+def _to_telemetry(source_system: int, m: ControllerTelemetry) -> tuple[Wire, int, tuple]:
+    raw, quantized = tuple(m.command_raw), tuple(m.command_quantized)
+    vx, vy = m.velocity_command_m_s
+    if len(raw) + len(quantized) > TELEMETRY_CAPACITY:
+        raise CodecError(f"{len(raw)} + {len(quantized)} command values, DEBUG_FLOAT_ARRAY holds {TELEMETRY_CAPACITY}")
+    data = (float(len(raw)), float(len(quantized)), *raw, *quantized, vy, vx)
+    return DEBUG_FLOAT_ARRAY, valid_id(m.sysid, "ControllerTelemetry.sysid"), (
+        _usec(m.time_s), TELEMETRY_ARRAY_ID, _TELEMETRY_NAME_B, *data, *(0.0,) * (58 - len(data)))
+
+
+def _from_telemetry(v: tuple, src: int, sysid: Any, state_type: Any) -> Message:
+    if v[1] != TELEMETRY_ARRAY_ID or v[2].rstrip(b"\x00") != _TELEMETRY_NAME_B:
+        raise CodecError(f"DEBUG_FLOAT_ARRAY {v[2]!r}/{v[1]} is not controller telemetry")
+    n_raw, n_q = v[3], v[4]
+    if not (n_raw.is_integer() and n_q.is_integer() and n_raw >= 0 and n_q >= 0
+            and n_raw + n_q <= TELEMETRY_CAPACITY):
+        raise CodecError(f"controller telemetry with counts {n_raw!r}, {n_q!r}")
+    a = 5 + int(n_raw)
+    b = a + int(n_q)
+    return ControllerTelemetry(sysid=src, time_s=v[0] / 1e6, command_raw=tuple(v[5:a]),
+                               command_quantized=tuple(v[a:b]), velocity_command_m_s=(v[b + 1], v[b]))
+
+
+TO_WIRE: dict[type, Any] = {
+    UsvStateMsg: _to_usv,
+    UavStateMsg: _to_uav,
+    ActuatorCommand: _to_actuators,
+    PositionBroadcast: _to_position,
+    LeaderSetpoint: _to_setpoint,
+    ControllerTelemetry: _to_telemetry,
+}
+FROM_WIRE: dict[int, Any] = {
+    ODOMETRY.msgid: _from_odometry,
+    HIL_ACTUATOR_CONTROLS.msgid: _from_actuators,
+    LOCAL_POSITION_NED.msgid: _from_position,
+    SET_POSITION_TARGET_LOCAL_NED.msgid: _from_setpoint,
+    DEBUG_FLOAT_ARRAY.msgid: _from_telemetry,
+}
