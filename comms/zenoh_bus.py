@@ -4,9 +4,10 @@
 processes: ``publish(key, message)`` and ``subscribe(key_expr)``, whose
 subscription's ``drain()`` returns every message received since the last
 drain, oldest first. It knows nothing of the wire format: the caller injects
-``encode(message) -> bytes`` and ``decode(bytes) -> message`` (the MAVLink 2
-codec in the fleet, anything in tests). ``decode`` signals a payload it cannot
-read by raising :class:`ValueError`; the payload is then dropped and counted.
+``encode(message) -> bytes`` and ``decode(bytes, key) -> message`` (the MAVLink
+2 codec in the fleet, anything in tests; the key tells it, for instance, which
+vehicle a state frame describes). ``decode`` signals a payload it cannot read
+by raising :class:`ValueError`; the payload is then dropped and counted.
 
 Threading: zenoh runs subscription callbacks on its own threads. A callback
 decodes the payload and appends the message to the subscription's queue under
@@ -97,7 +98,7 @@ def _reason(exc: BaseException) -> str:
 class ZenohSubscription(Generic[M]):
     """What one ``subscribe`` collects; filled by zenoh's callback thread."""
 
-    def __init__(self, bus: ZenohBus, key_expr: str, decode: Callable[[bytes], M]) -> None:
+    def __init__(self, bus: ZenohBus, key_expr: str, decode: Callable[[bytes, str], M]) -> None:
         self.key_expr = key_expr
         self._bus = bus
         self._decode = decode
@@ -173,7 +174,7 @@ class ZenohSubscription(Generic[M]):
             raw = sample.payload.to_bytes()
             key = str(sample.key_expr)
             try:
-                message = self._decode(raw)
+                message = self._decode(raw, key)
             except ValueError as exc:
                 self._bus._count_received(key, len(raw), decoded=False)
                 log.debug("%s: dropped an unreadable payload of %d bytes: %s", key, len(raw), exc)
@@ -219,7 +220,7 @@ class ZenohBus(Generic[M]):
 
     The session belongs to the caller (open it with
     :func:`comms.network.open_session`, close it after :meth:`close`).
-    ``encode`` turns a message into bytes; ``decode`` turns bytes back into a
+    ``encode`` turns a message into bytes; ``decode`` turns bytes and their key back into a
     message and raises ValueError on a payload it cannot read. One publisher is
     declared per key, on its first publish, and kept until :meth:`close`.
     """
@@ -228,7 +229,7 @@ class ZenohBus(Generic[M]):
         self,
         session: zenoh.Session,
         encode: Callable[[M], bytes],
-        decode: Callable[[bytes], M],
+        decode: Callable[[bytes, str], M],
         *,
         congestion_control: zenoh.CongestionControl = zenoh.CongestionControl.BLOCK,
         express: bool = False,

@@ -50,7 +50,7 @@ def encode(note: Note) -> bytes:
     return json.dumps({"sender": note.sender, "seq": note.seq}).encode()
 
 
-def decode(raw: bytes) -> Note:
+def decode(raw: bytes, key: str = "") -> Note:
     try:
         fields = json.loads(raw)  # JSONDecodeError and UnicodeDecodeError are ValueErrors
         return Note(str(fields["sender"]), int(fields["seq"]))
@@ -231,7 +231,7 @@ def test_bad_payloads_are_counted_and_dropped(net):
 
 
 def test_decode_raising_something_else_is_counted_logged_and_the_callback_survives(net, caplog):
-    def fragile(raw: bytes) -> Note:
+    def fragile(raw: bytes, key: str) -> Note:
         note = decode(raw)
         if note.seq < 0:
             raise RuntimeError("codec bug")
@@ -368,7 +368,7 @@ def test_a_process_that_forgets_to_close_still_exits():
         from comms.zenoh_bus import ZenohBus
         import argparse
         args = argparse.Namespace(listen=["tcp/127.0.0.1:0"])
-        bus = ZenohBus(open_session(zenoh_config(args)), bytes, bytes)
+        bus = ZenohBus(open_session(zenoh_config(args)), bytes, lambda raw, key: bytes(raw))
         sub = bus.subscribe("test/k")
         bus.publish("test/k", b"x")
         assert sub.wait_for_count(1, {WAIT_S})
