@@ -8,6 +8,7 @@ ordered; a node sees what was published before it drains.
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 from typing import Protocol
 
 from comms.keys import key_matches
@@ -41,11 +42,17 @@ class MemorySubscription:
 
 
 class MemoryBus:
-    """Single-process bus: deterministic, with the routes of each key cached."""
+    """Single-process bus: deterministic, with the routes of each key cached.
 
-    def __init__(self) -> None:
+    ``carry``, when given, turns each published message into what subscribers
+    receive: the MAVLink codec's ``round_trip`` makes the in-memory bus carry
+    exactly what the wire carries (float32 fields, rounded stamps).
+    """
+
+    def __init__(self, carry: Callable[[Message], Message] | None = None) -> None:
         self._subscriptions: list[MemorySubscription] = []
         self._routes: dict[str, list[MemorySubscription]] = {}
+        self._carry = carry
         self.published = 0
 
     def subscribe(self, key_expr: str) -> MemorySubscription:
@@ -60,5 +67,7 @@ class MemoryBus:
             route = [s for s in self._subscriptions if key_matches(s.key_expr, key)]
             self._routes[key] = route
         self.published += 1
+        if self._carry is not None:
+            message = self._carry(message)
         for sub in route:
             sub.push(message)

@@ -5,7 +5,8 @@
 
 Streams: ``state`` (physics -> vehicle), ``actuator`` (vehicle -> physics),
 ``position`` (vehicle -> fleet, from <sysid> = sender), ``telemetry``
-(vehicle -> recorder), and fleet-wide ``leader`` and ``fence``.
+(vehicle -> recorder), ``heartbeat`` (every process, from <sysid> = sender),
+and fleet-wide ``leader`` and ``fence``.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ POSITION = "position"
 TELEMETRY = "telemetry"
 LEADER = "leader"
 FENCE = "fence"
+HEARTBEAT = "heartbeat"
 
 
 def vehicle_key(fleet_id: str, sysid: int, stream: str) -> str:
@@ -45,3 +47,11 @@ def _match(pattern: list[str], chunks: list[str]) -> bool:
     if not chunks:
         return False
     return (head == "*" or head == chunks[0]) and _match(pattern[1:], chunks[1:])
+
+
+def parse_key(key: str) -> tuple[str, str, str]:
+    """(fleet_id, sysid or "all", stream) of a concrete key; ValueError for any other shape."""
+    parts = key.split("/")
+    if len(parts) != 4 or parts[0] != "fleet":
+        raise ValueError(f"not a fleet key: {key!r}")
+    return parts[1], parts[2], parts[3]

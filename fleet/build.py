@@ -25,6 +25,7 @@ class RunOptions:
     quantization: bool = True
     seed: int = 0
     fleet_id: str = "demo"
+    wire_fidelity: bool = False
 
 
 def leader_trajectory(s: Scenario) -> LeaderTrajectory:
@@ -89,4 +90,4 @@ def build_vehicle(s: Scenario, name: str, options: RunOptions) -> VehicleNode:
 
 def build_ground_control(s: Scenario, options: RunOptions) -> GroundControl:
     return GroundControl(leader_trajectory(s), s.leader.setpoint_rate_hz,
-                         [tuple(o.position_m) for o in s.obstacles], options.fleet_id)
+                         [tuple(o.position_m) for o in s.obstacles], options.fleet_id, s.time.control_period_s)

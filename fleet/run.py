@@ -18,6 +18,7 @@ import numpy as np
 
 from comms.bus import MemoryBus
 from comms.messages import Message
+from comms.wire import RECORDER_SYSID, FleetWire
 from fleet import metrics
 from fleet.build import RunOptions, build_ground_control, build_physics, build_vehicle, leader_trajectory
 from fleet.scenario import Scenario
@@ -41,7 +42,7 @@ def run_in_memory(scenario: Scenario, options: RunOptions, duration_s: float | N
                   progress: ProgressCallback | None = None) -> RunResult:
     """Run the scenario and return its trajectory and metrics."""
     duration_s = scenario.time.duration_s if duration_s is None else duration_s
-    bus = MemoryBus()
+    bus = MemoryBus(carry=_wire_carry(scenario) if options.wire_fidelity else None)
     physics = build_physics(scenario, options)
     physics_inbox = _subscribe_all(bus, physics.subscriptions())
     gcs = build_ground_control(scenario, options)
@@ -92,6 +93,11 @@ def run_in_memory(scenario: Scenario, options: RunOptions, duration_s: float | N
         "altitude_error_final_m": metrics.altitude_error_final(traj),
     }
     return RunResult(traj, result)
+
+
+def _wire_carry(s: Scenario) -> Callable[[Message], Message]:
+    """Round-trip every message through the MAVLink codec, as the Zenoh transport does."""
+    return FleetWire(RECORDER_SYSID, {v.sysid: v.kind for v in s.vehicles}).round_trip
 
 
 def _subscribe_all(bus: MemoryBus, key_exprs: list[str]) -> Callable[[], list[Message]]:

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 from comms import keys
 from comms.messages import LeaderSetpoint, Message, ObstacleSet
+from comms.schedule import every_ticks, is_due, tick_of
 
 
 @dataclass(frozen=True, slots=True)
@@ -33,24 +34,22 @@ class LeaderTrajectory:
 
 
 class GroundControl:
-    """Streams the leader at its rate and announces the obstacles once."""
+    """Streams the leader setpoint at its rate, and the fence (obstacles in force) with it."""
 
     def __init__(self, trajectory: LeaderTrajectory, rate_hz: float, obstacles: list[tuple[float, float]],
-                 fleet_id: str) -> None:
+                 fleet_id: str, control_period_s: float) -> None:
         self.trajectory = trajectory
-        self.period_s = 1.0 / rate_hz
+        self.control_period_s = control_period_s
+        self.every = every_ticks(rate_hz, control_period_s)
         self.obstacles = obstacles
-        self.next_setpoint_s = 0.0
-        self.obstacles_sent = False
         self.leader_key = keys.fleet_key(fleet_id, keys.LEADER)
         self.fence_key = keys.fleet_key(fleet_id, keys.FENCE)
 
     def step(self, time_s: float) -> list[tuple[str, Message]]:
-        out: list[tuple[str, Message]] = []
-        if not self.obstacles_sent:
-            out.append((self.fence_key, ObstacleSet(time_s, tuple(self.obstacles))))
-            self.obstacles_sent = True
-        if time_s >= self.next_setpoint_s - 1e-9:
-            out.append((self.leader_key, self.trajectory.sample(time_s)))
-            self.next_setpoint_s += self.period_s
-        return out
+        """What is due at ``time_s``: on every leader tick the setpoint and the fence."""
+        if not is_due(tick_of(time_s, self.control_period_s), self.every):
+            return []
+        return [
+            (self.fence_key, ObstacleSet(time_s, tuple(self.obstacles))),
+            (self.leader_key, self.trajectory.sample(time_s)),
+        ]

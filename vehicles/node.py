@@ -17,6 +17,7 @@ from comms.messages import (
     PositionBroadcast,
 )
 from comms.quantizer import quantize, quantize_all
+from comms.schedule import every_ticks, is_due, tick_of
 from vehicles.config import VehicleSetup
 from vehicles.formation import FormationGuidance, LeaderEstimate
 from vehicles.rbf import RbfFeatures
@@ -36,7 +37,7 @@ class VehicleNode:
                                           setup.command_filter_time_constant_s)
         self.leader: LeaderSetpoint | None = None
         self.last_time_s: float | None = None
-        self.next_broadcast_s = -1.0
+        self.broadcast_every = every_ticks(1.0 / setup.broadcast_period_s, setup.control_period_s)
         self.actuator_key = keys.vehicle_key(fleet_id, sysid, keys.ACTUATOR)
         self.position_key = keys.vehicle_key(fleet_id, sysid, keys.POSITION)
         self.telemetry_key = keys.vehicle_key(fleet_id, sysid, keys.TELEMETRY)
@@ -72,8 +73,7 @@ class VehicleNode:
             (self.actuator_key, ActuatorCommand(self.sysid, t, quantized)),
             (self.telemetry_key, ControllerTelemetry(self.sysid, t, raw, quantized, velocity_command)),
         ]
-        if t >= self.next_broadcast_s - 1e-9:
-            self.next_broadcast_s = t + self.setup.broadcast_period_s
+        if is_due(tick_of(t, self.setup.control_period_s), self.broadcast_every):
             step = self.setup.position_step_m
             vstep = self.setup.velocity_step_m_s
             out.append((self.position_key, PositionBroadcast(

@@ -1,0 +1,123 @@
+"""The fleet's messages on the Zenoh bus: MAVLink 2 frames, with the key as context.
+
+:class:`FleetWire` gives :class:`comms.zenoh_bus.ZenohBus` its ``encode`` and
+``decode``. A state frame (ODOMETRY) does not say which vehicle it describes:
+the key does, and the scenario says whether that vehicle is a USV or a UAV.
+The fence travels fleet-wide as one payload: a MISSION_COUNT followed by its
+MISSION_ITEM_INT circular exclusion zones (the snapshot the GCS streams; the
+acknowledged mission-protocol upload is a separate exchange).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import NamedTuple
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from comms import keys
+from comms.mavlink_codec import (
+    CodecError,
+    Heartbeat,
+    MavlinkCodec,
+    centres_from_fence_items,
+    decode_heartbeat,
+    fence_items,
+    frame_header,
+)
+from comms.messages import Message, ObstacleSet, UavStateMsg, UsvStateMsg
+
+PHYSICS_SYSID = 250
+GCS_SYSID = 255
+RECORDER_SYSID = 254
+COMPONENT_ID = mavlink2.MAV_COMP_ID_AUTOPILOT1
+FENCE_RADIUS_M = 1.0
+
+_HEADER_AND_CRC = 12  # MAVLink 2: 10 header bytes + 2 CRC bytes around the payload
+_SIGNATURE = 13
+_SIGNED_FLAG = 0x01
+
+
+class HeartbeatMsg(NamedTuple):
+    """HEARTBEAT of one process: its MAV_TYPE and MAV_STATE."""
+
+    sysid: int
+    mav_type: int
+    system_status: int
+    custom_mode: int
+
+
+STATE_TYPES = {"usv": UsvStateMsg, "uav": UavStateMsg}
+
+
+class FleetWire:
+    """Encode and decode for one process (its MAVLink source system)."""
+
+    def __init__(self, source_system: int, vehicle_kinds: Mapping[int, str]) -> None:
+        self.codec = MavlinkCodec(source_system, COMPONENT_ID)
+        self._state_types = {sysid: STATE_TYPES[kind] for sysid, kind in vehicle_kinds.items()}
+        self._parser = mavlink2.MAVLink(None)
+
+    def encode(self, message: Message | HeartbeatMsg) -> bytes:
+        if isinstance(message, ObstacleSet):
+            return self._encode_fence(message)
+        if isinstance(message, HeartbeatMsg):
+            return self.codec.heartbeat(message.mav_type, message.system_status, message.custom_mode)
+        return self.codec.encode(message)
+
+    def round_trip(self, message: Message) -> Message:
+        """What a receiver of ``message`` gets from the wire, without building frames."""
+        carried = self.codec.round_trip(message)
+        if isinstance(carried, ObstacleSet):
+            return ObstacleSet(0.0, carried.centres_m)
+        return carried
+
+    def decode(self, payload: bytes, key: str) -> Message | HeartbeatMsg:
+        """The message on ``key``; CodecError (a ValueError) for anything unreadable."""
+        try:
+            _, sender, stream = keys.parse_key(key)
+        except ValueError as exc:
+            raise CodecError(str(exc)) from None
+        if stream == keys.FENCE:
+            return self._decode_fence(payload)
+        if stream == keys.HEARTBEAT:
+            hb: Heartbeat = decode_heartbeat(payload)
+            return HeartbeatMsg(hb.source_system, hb.mav_type, hb.system_status, hb.custom_mode)
+        if stream == keys.STATE:
+            sysid = int(sender) if sender.isdigit() else -1
+            state_type = self._state_types.get(sysid)
+            if state_type is None:
+                raise CodecError(f"{key}: no vehicle with sysid {sender} in this fleet")
+            return self.codec.decode(payload, sysid=sysid, state_type=state_type)
+        return self.codec.decode(payload)
+
+    def _encode_fence(self, fence: ObstacleSet) -> bytes:
+        items = fence_items(fence.centres_m, FENCE_RADIUS_M)
+        count = mavlink2.MAVLink_mission_count_message(0, 0, len(items), mavlink2.MAV_MISSION_TYPE_FENCE)
+        return b"".join(self.codec.encode_mavlink(m) for m in [count, *items])
+
+    def _decode_fence(self, payload: bytes) -> ObstacleSet:
+        frames = _split_frames(payload)
+        try:
+            messages = [self._parser.decode(bytearray(f)) for f in frames]
+        except mavlink2.MAVError as exc:
+            raise CodecError(f"fence payload: {exc}") from None
+        if not messages or messages[0].get_type() != "MISSION_COUNT" or messages[0].count != len(messages) - 1:
+            raise CodecError("fence payload is not a MISSION_COUNT followed by its items")
+        return ObstacleSet(0.0, centres_from_fence_items(messages[1:]))
+
+
+def _split_frames(payload: bytes) -> list[bytes]:
+    frames = []
+    offset = 0
+    while offset < len(payload):
+        if len(payload) < offset + 3:
+            raise CodecError("fence payload ends inside a frame header")
+        length = _HEADER_AND_CRC + payload[offset + 1]
+        if payload[offset + 2] & _SIGNED_FLAG:
+            length += _SIGNATURE
+        frame = payload[offset:offset + length]
+        frame_header(frame)  # checks the magic byte, the length and the CRC
+        frames.append(frame)
+        offset += length
+    return frames
