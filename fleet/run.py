@@ -20,7 +20,7 @@ from comms.bus import MemoryBus
 from comms.messages import Message
 from comms.wire import RECORDER_SYSID, FleetWire
 from fleet import metrics
-from fleet.build import RunOptions, build_ground_control, build_physics, build_vehicle, leader_trajectory
+from fleet.build import RunOptions, ground_control_for, leader_trajectory, physics_for, vehicle_for
 from fleet.scenario import Scenario
 from gcs.recorder import RecordedVehicle, Recorder
 
@@ -43,10 +43,10 @@ def run_in_memory(scenario: Scenario, options: RunOptions, duration_s: float | N
     """Run the scenario and return its trajectory and metrics."""
     duration_s = scenario.time.duration_s if duration_s is None else duration_s
     bus = MemoryBus(carry=_wire_carry(scenario) if options.wire_fidelity else None)
-    physics = build_physics(scenario, options)
+    physics = physics_for(scenario, options)
     physics_inbox = _subscribe_all(bus, physics.subscriptions())
-    gcs = build_ground_control(scenario, options)
-    vehicles = [build_vehicle(scenario, v.name, options) for v in scenario.vehicles]
+    gcs = ground_control_for(scenario, options)
+    vehicles = [vehicle_for(scenario, v.name, options) for v in scenario.vehicles]
     inboxes = [_subscribe_all(bus, v.subscriptions(options.fleet_id)) for v in vehicles]
     recorder = Recorder(
         [RecordedVehicle(v.name, v.kind, v.sysid, tuple(v.formation_offset_m)) for v in scenario.vehicles],
