@@ -97,7 +97,7 @@ class FleetWire:
         return b"".join(self.codec.encode_mavlink(m) for m in [count, *items])
 
     def _decode_fence(self, payload: bytes) -> ObstacleSet:
-        frames = _split_frames(payload)
+        frames = split_frames(payload)
         try:
             messages = [self._parser.decode(bytearray(f)) for f in frames]
         except mavlink2.MAVError as exc:
@@ -107,7 +107,8 @@ class FleetWire:
         return ObstacleSet(0.0, centres_from_fence_items(messages[1:]))
 
 
-def _split_frames(payload: bytes) -> list[bytes]:
+def split_frames(payload: bytes) -> list[bytes]:
+    """The MAVLink 2 frames of a payload that holds one or several, each checked."""
     frames = []
     offset = 0
     while offset < len(payload):

@@ -71,8 +71,16 @@ def run_in_memory(scenario: Scenario, options: RunOptions, duration_s: float | N
     wall_s = time.perf_counter() - started
     traj = recorder.arrays()
     traj.update(scenario_constants(scenario))
+    result = run_metrics(scenario, options, traj, wall_s)
+    result.update(ticks=ticks, messages_published=bus.published,
+                  lockstep_deadline_misses=sum(v.missed_commands for v in physics.vehicles.values()))
+    return RunResult(traj, result)
+
+
+def run_metrics(scenario: Scenario, options: RunOptions, traj: dict[str, np.ndarray], wall_s: float) -> dict[str, Any]:
+    """The metrics.json of a run from its trajectory (both transports)."""
     sim_time_s = float(traj["t_s"][-1] - traj["t_s"][0])
-    result = {
+    return {
         "scenario": scenario.name,
         "controller": options.controller,
         "gains": options.gains,
@@ -84,15 +92,11 @@ def run_in_memory(scenario: Scenario, options: RunOptions, duration_s: float | N
         "wall_time_s": wall_s,
         "realtime_factor": sim_time_s / wall_s if wall_s > 0 else None,
         "control_rate_hz": scenario.time.control_rate_hz,
-        "ticks": ticks,
-        "messages_published": bus.published,
-        "lockstep_deadline_misses": sum(v.missed_commands for v in physics.vehicles.values()),
         **metrics.safety_figures(traj, scenario.avoidance.collision_radius_lower_m,
                                  scenario.avoidance.obstacle_radius_lower_m),
         **metrics.formation_figures(traj, scenario.report.transient_s),
         "altitude_error_final_m": metrics.altitude_error_final(traj),
     }
-    return RunResult(traj, result)
 
 
 def _wire_carry(s: Scenario) -> Callable[[Message], Message]:

@@ -78,6 +78,12 @@ class Physics:
         self.tick = 0
         self.fleet_id = fleet_id
 
+    def warm_up(self) -> None:
+        """Load the compiled kernels (from numba's cache) before the clock starts."""
+        for v in self.vehicles.values():
+            w = v.disturbance(self.time_s)
+            v.stepper(self.time_s, v.state.copy(), v._command_array, w, w, w, v.packed_params, 0.0)
+
     def subscriptions(self) -> list[str]:
         return [keys.every_vehicle(self.fleet_id, keys.ACTUATOR)]
 

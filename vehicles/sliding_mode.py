@@ -111,6 +111,11 @@ class AdaptiveQuantizedSlidingMode:
     def disturbance_estimate(self) -> float:
         return float(self.state[DISTURBANCE_ESTIMATE])
 
+    def warm_up(self) -> None:
+        """Run the kernel once on copies of the state (loads it from numba's cache)."""
+        adaptive_sliding_mode_step(self.state.copy(), self.weights.copy(), self.features.centres,
+                                   self.features.inv_width_sq, self._packed, 0.0, 0.0, 0.0, 1.0, 0.0)
+
     def step(self, velocity: float, command: float, command_rate: float, input_gain: float, dt_s: float) -> float:
         return adaptive_sliding_mode_step(self.state, self.weights, self.features.centres,
                                           self.features.inv_width_sq, self._packed, velocity, command,

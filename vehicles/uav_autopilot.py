@@ -20,6 +20,10 @@ class UavAutopilot(VehicleNode):
         self.altitude = AdaptiveAltitudeController(setup.altitude, features, setup.uav_mass_kg, setup.gravity_m_s2)
         self.inner_loop = ThrustAttitudeLoop(setup.attitude, setup.uav_inertia_kg_m2)
 
+    def warm_up(self) -> None:
+        super().warm_up()
+        self.altitude.features((0.0, 0.0))
+
     def control(self, state: UavStateMsg, dt_s: float):
         s = self.setup
         x, y, z = state.position_m

@@ -1,0 +1,62 @@
+"""What every fleet process shares: its Zenoh session and bus, its heartbeat,
+and a clean stop on SIGINT/SIGTERM.
+
+Each process's ``main`` parses its flags (with :func:`comms.network.add_network_arguments`),
+opens a :class:`ProcessBus` and runs its loop until :attr:`ProcessBus.stopping`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import threading
+import time
+from collections.abc import Mapping
+
+from comms import keys
+from comms.network import open_session, zenoh_config
+from comms.wire import FleetWire, HeartbeatMsg
+from comms.zenoh_bus import ZenohBus
+
+MAV_STATE_STANDBY = 3
+MAV_STATE_ACTIVE = 4
+HEARTBEAT_PERIOD_S = 1.0
+
+
+class ProcessBus:
+    """One process on the fleet network: session, bus, heartbeat at 1 Hz, stop flag."""
+
+    def __init__(self, args: argparse.Namespace, fleet_id: str, source_system: int,
+                 vehicle_kinds: Mapping[int, str], mav_type: int) -> None:
+        self.fleet_id = fleet_id
+        self.sysid = source_system
+        self.mav_type = mav_type
+        self.system_status = MAV_STATE_STANDBY
+        self.stopping = threading.Event()
+        self.wire = FleetWire(source_system, vehicle_kinds)
+        self.session = open_session(zenoh_config(args))
+        self.bus = ZenohBus(self.session, self.wire.encode, self.wire.decode)
+        self._heartbeat_key = keys.vehicle_key(fleet_id, source_system, keys.HEARTBEAT)
+        self._last_heartbeat = -HEARTBEAT_PERIOD_S
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._on_signal)
+
+    def _on_signal(self, signum: int, frame: object) -> None:
+        self.stopping.set()
+
+    def heartbeat(self, force: bool = False) -> None:
+        """Publish a HEARTBEAT when one is due (every second of wall time)."""
+        now = time.monotonic()
+        if force or now - self._last_heartbeat >= HEARTBEAT_PERIOD_S:
+            self._last_heartbeat = now
+            self.bus.publish(self._heartbeat_key, HeartbeatMsg(self.sysid, self.mav_type, self.system_status, 0))
+
+    def close(self) -> None:
+        self.bus.close()
+        self.session.close()
+
+    def __enter__(self) -> ProcessBus:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,202 @@
+"""``fleet up``: the distributed fleet, one OS process per node, over Zenoh.
+
+The launcher opens the fleet's Zenoh router (in this process: nothing to
+install), starts the physics, one process per vehicle and the GCS mission as
+clients of it, records every state and telemetry frame into the same run
+folder as ``fleet run`` plus ``fleet.tlog``, and stops every child when the
+physics finishes, on Ctrl-C or on SIGTERM.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import zenoh
+
+from comms import keys
+from comms.messages import ControllerTelemetry, Message, UavStateMsg, UsvStateMsg
+from comms.schedule import tick_of
+from comms.wire import RECORDER_SYSID, FleetWire, split_frames
+from comms.zenoh_bus import ZenohBus
+from fleet.build import RunOptions, leader_trajectory
+from fleet.errors import FleetError
+from fleet.run import RunResult, run_metrics, scenario_constants
+from fleet.scenario import Scenario, load_scenario
+from gcs.recorder import RecordedVehicle, Recorder
+from gcs.tlog import TlogWriter
+
+STOP_TIMEOUT_S = 10.0
+GRACE_S = 3.0
+
+
+@dataclass
+class Child:
+    name: str
+    argv: list[str]
+    process: subprocess.Popen | None = None
+    stdout: str = ""
+    stderr: str = ""
+
+
+@dataclass
+class TickCollator:
+    """Releases a tick's messages once every vehicle's state and telemetry of it are in."""
+
+    sysids: set[int]
+    period_s: float
+    pending: dict[int, list[Message]] = field(default_factory=lambda: defaultdict(list))
+    next_tick: int = 0
+
+    def add(self, messages: list[Message]) -> None:
+        for m in messages:
+            self.pending[tick_of(m.time_s, self.period_s)].append(m)
+
+    def ready(self) -> list[tuple[int, list[Message]]]:
+        out = []
+        while True:
+            msgs = self.pending.get(self.next_tick, [])
+            states = {m.sysid for m in msgs if isinstance(m, (UsvStateMsg, UavStateMsg))}
+            telemetry = {m.sysid for m in msgs if isinstance(m, ControllerTelemetry)}
+            if not (self.sysids <= states and self.sysids <= telemetry):
+                return out
+            out.append((self.next_tick, self.pending.pop(self.next_tick)))
+            self.next_tick += 1
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _children(scenario_path: Path, scenario: Scenario, options: RunOptions, duration_s: float, endpoint: str,
+              realtime: bool, speed: float) -> list[Child]:
+    net = ["--fleet-id", options.fleet_id, "--mode", "client", "--connect", endpoint]
+    clock = ["--realtime"] if realtime else ["--lockstep"]
+    py = [sys.executable, "-m"]
+    physics = Child("physics", py + ["sim", str(scenario_path), "--duration", repr(duration_s), "--seed",
+                                     str(options.seed), "--speed", repr(speed)] + clock + net)
+    vehicles = []
+    for v in scenario.vehicles:
+        argv = py + ["vehicles", str(scenario_path), "--vehicle", v.name, "--gains", options.gains,
+                     "--controller", options.controller] + clock + net
+        if not options.quantization:
+            argv.append("--no-quantization")
+        vehicles.append(Child(v.name, argv))
+    gcs = Child("gcs", py + ["gcs", "mission", "start", str(scenario_path)] + net)
+    return [physics, *vehicles, gcs]
+
+
+def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float | None = None,
+                    out_dir: Path | None = None, realtime: bool = False, speed: float = 1.0,
+                    timeout_s: float = 600.0) -> RunResult:
+    """Run the scenario as a fleet of processes; return the same result as ``run_in_memory``."""
+    scenario = load_scenario(scenario_path)
+    duration_s = scenario.time.duration_s if duration_s is None else duration_s
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    config = zenoh.Config()
+    config.insert_json5("mode", '"router"')
+    config.insert_json5("listen/endpoints", json.dumps([endpoint]))
+    config.insert_json5("scouting/multicast/enabled", "false")
+    kinds = {v.sysid: v.kind for v in scenario.vehicles}
+    wire = FleetWire(RECORDER_SYSID, kinds)
+    session = zenoh.open(config)
+    bus = ZenohBus(session, wire.encode, wire.decode)
+    raw_bus = ZenohBus(session, bytes, lambda raw, key: raw)
+    tlog = TlogWriter(out_dir / "fleet.tlog") if out_dir is not None else None
+    children = _children(scenario_path, scenario, options, duration_s, endpoint, realtime, speed)
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        feeds = [bus.subscribe(keys.every_vehicle(options.fleet_id, keys.STATE)),
+                 bus.subscribe(keys.every_vehicle(options.fleet_id, keys.TELEMETRY))]
+        raw = raw_bus.subscribe(f"fleet/{options.fleet_id}/**")
+        recorder = Recorder(
+            [RecordedVehicle(v.name, v.kind, v.sysid, tuple(v.formation_offset_m)) for v in scenario.vehicles],
+            leader_trajectory(scenario), scenario.known_model.usv_hand_point_distance_m, options.fleet_id)
+        collator = TickCollator(set(kinds), scenario.time.control_period_s)
+        last_tick = int(round(duration_s / scenario.time.control_period_s))
+        for child in children:
+            child.process = subprocess.Popen(child.argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                             env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        started = time.monotonic()
+        physics = children[0].process
+        grace_deadline = None
+        while collator.next_tick <= last_tick and not stop.is_set():
+            feeds[1].wait(lambda pending: len(pending) > 0, 0.2)
+            for feed in feeds:
+                collator.add(feed.drain())
+            for tick, msgs in collator.ready():
+                recorder.sample(tick * scenario.time.control_period_s, msgs)
+            _log_frames(tlog, raw.drain())
+            now = time.monotonic()
+            if grace_deadline is None and any(c.process.poll() is not None for c in children):
+                grace_deadline = now + GRACE_S  # a child has ended: what is in flight may still arrive
+            if (grace_deadline is not None and now > grace_deadline) or now - started > timeout_s:
+                break
+        wall_s = time.monotonic() - started
+    finally:
+        _stop_all(children)
+        signal.signal(signal.SIGINT, previous[signal.SIGINT])
+        signal.signal(signal.SIGTERM, previous[signal.SIGTERM])
+        if tlog is not None:
+            _log_frames(tlog, raw.drain())
+            tlog.close()
+        bus.close()
+        raw_bus.close()
+        session.close()
+    if stop.is_set():
+        raise KeyboardInterrupt
+    failed = [c for c in children if c.process.returncode not in (0, -signal.SIGINT, 130)]
+    if failed:
+        details = "; ".join(f"{c.name} exited {c.process.returncode}: {c.stderr.strip()[-300:]}" for c in failed)
+        raise FleetError(f"fleet process failed: {details}")
+    if collator.next_tick <= last_tick:
+        raise FleetError(f"recorded {collator.next_tick} of {last_tick + 1} ticks; physics said: {children[0].stdout}")
+    physics_counters = json.loads(children[0].stdout.strip().splitlines()[-1])
+    traj = recorder.arrays()
+    traj.update(scenario_constants(scenario))
+    metrics = run_metrics(scenario, options, traj, wall_s)
+    metrics.update(transport="zenoh", clock="realtime" if realtime else "lockstep",
+                   lockstep_deadline_misses=physics_counters["lockstep_deadline_misses"],
+                   physics_wall_time_s=physics_counters["wall_time_s"],
+                   realtime_factor=metrics["sim_time_s"] / physics_counters["wall_time_s"],
+                   tlog_frames=tlog.frames if tlog is not None else None)
+    return RunResult(traj, metrics)
+
+
+def _log_frames(tlog: TlogWriter | None, payloads: list[bytes]) -> None:
+    if tlog is None:
+        return
+    for payload in payloads:
+        try:
+            for frame in split_frames(payload):
+                tlog.write(frame)
+        except ValueError:
+            continue
+
+
+def _stop_all(children: list[Child]) -> None:
+    """SIGINT every child still running, wait, then kill what is left; collect their output."""
+    for c in children:
+        if c.process is not None and c.process.poll() is None:
+            c.process.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + STOP_TIMEOUT_S
+    for c in children:
+        if c.process is None:
+            continue
+        try:
+            c.stdout, c.stderr = c.process.communicate(timeout=max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            c.process.kill()
+            c.stdout, c.stderr = c.process.communicate()

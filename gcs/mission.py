@@ -1,0 +1,43 @@
+"""``gcs mission start``: stream the virtual leader and the fence on sim time.
+
+The GCS follows the physics clock from the states it hears (as a ground
+station follows telemetry) and, for every tick in order, publishes what the
+in-memory ground station would: on each leader tick the setpoint and the fence.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from comms import keys
+from comms.messages import UavStateMsg, UsvStateMsg
+from comms.runtime import MAV_STATE_ACTIVE, ProcessBus
+from comms.schedule import tick_of
+from comms.wire import GCS_SYSID
+from fleet.scenario import load_scenario
+from gcs.build import build_ground_control
+
+IDLE_WAIT_S = 0.2
+
+
+def start(args: argparse.Namespace) -> int:
+    scenario = load_scenario(args.scenario)
+    gcs = build_ground_control(scenario, args.fleet_id)
+    period = scenario.time.control_period_s
+    kinds = {v.sysid: v.kind for v in scenario.vehicles}
+    next_tick = 0
+    with ProcessBus(args, args.fleet_id, GCS_SYSID, kinds, mavlink2.MAV_TYPE_GCS) as proc:
+        states = proc.bus.subscribe(keys.every_vehicle(args.fleet_id, keys.STATE))
+        proc.system_status = MAV_STATE_ACTIVE
+        while not proc.stopping.is_set():
+            proc.heartbeat()
+            states.wait(lambda pending: len(pending) > 0, IDLE_WAIT_S)
+            newest = max((tick_of(m.time_s, period) for m in states.drain()
+                          if isinstance(m, (UsvStateMsg, UavStateMsg))), default=-1)
+            while next_tick <= newest:
+                for key, msg in gcs.step(next_tick * period):
+                    proc.bus.publish(key, msg)
+                next_tick += 1
+    return 0

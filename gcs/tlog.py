@@ -1,0 +1,34 @@
+"""The telemetry log (``.tlog``): every MAVLink frame seen, as MAVProxy writes it.
+
+Each record is the wall-clock time in microseconds since the Unix epoch as a
+big-endian uint64, followed by the raw frame; pymavlink's ``mavutil`` and
+``mavlogdump.py`` read it. Records are flushed as they are written.
+"""
+
+from __future__ import annotations
+
+import struct
+import threading
+import time
+from pathlib import Path
+
+_STAMP = struct.Struct(">Q")
+
+
+class TlogWriter:
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self._file = path.open("wb")
+        self._lock = threading.Lock()
+        self.frames = 0
+
+    def write(self, frame: bytes, wall_time_s: float | None = None) -> None:
+        stamp = int((time.time() if wall_time_s is None else wall_time_s) * 1e6)
+        with self._lock:
+            self._file.write(_STAMP.pack(stamp) + frame)
+            self._file.flush()
+            self.frames += 1
+
+    def close(self) -> None:
+        with self._lock:
+            self._file.close()

@@ -1,0 +1,120 @@
+"""The physics process: owns the clock, publishes every state, applies the commands.
+
+    python -m sim SCENARIO [--lockstep | --realtime --speed X] [--duration S] [network flags]
+
+Lockstep: a tick advances once every vehicle's command stamped with that tick
+has arrived, or when ``--deadline-ms`` of wall time has passed (the actuator
+then holds its last command and the miss is counted). Real time: the clock
+follows the wall clock times ``--speed``; commands are whatever arrived.
+Before the first tick it waits for a HEARTBEAT from every vehicle and the GCS.
+At the end it prints one JSON line with its counters.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from comms import keys
+from comms.messages import ActuatorCommand
+from comms.network import NetworkConfigError, NetworkOpenError, add_network_arguments
+from comms.runtime import MAV_STATE_ACTIVE, ProcessBus
+from comms.wire import GCS_SYSID, PHYSICS_SYSID, HeartbeatMsg
+from comms.zenoh_bus import ZenohSubscription
+from fleet.errors import FleetError
+from fleet.scenario import load_scenario
+from sim.build import build_physics
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m sim", description="The fleet's physics process.")
+    p.add_argument("scenario", help="scenario file (TOML)")
+    p.add_argument("--fleet-id", default="demo", help="fleet id in the key expressions (default: %(default)s)")
+    p.add_argument("--duration", type=float, default=None, metavar="S", help="sim seconds (default: the scenario's)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the scenario's [randomization] (default: 0)")
+    clock = p.add_mutually_exclusive_group()
+    clock.add_argument("--lockstep", action="store_true", default=True, help="lockstep clock (default)")
+    clock.add_argument("--realtime", action="store_true", help="real-time clock")
+    p.add_argument("--speed", type=float, default=1.0, help="real-time speed factor (default: %(default)s)")
+    p.add_argument("--deadline-ms", type=float, default=500.0,
+                   help="lockstep: wall time to wait for a tick's commands (default: %(default)s)")
+    p.add_argument("--startup-timeout", type=float, default=60.0, metavar="S",
+                   help="wall time to wait for every process's HEARTBEAT (default: %(default)s)")
+    add_network_arguments(p)
+    return p.parse_args(argv)
+
+
+def run(args: argparse.Namespace) -> dict:
+    scenario = load_scenario(args.scenario)
+    physics = build_physics(scenario, args.seed, args.fleet_id)
+    physics.warm_up()
+    kinds = {v.sysid: v.kind for v in scenario.vehicles}
+    duration_s = scenario.time.duration_s if args.duration is None else args.duration
+    ticks = int(round(duration_s / scenario.time.control_period_s))
+    with ProcessBus(args, args.fleet_id, PHYSICS_SYSID, kinds, mavlink2.MAV_TYPE_GENERIC) as node:
+        commands = node.bus.subscribe(keys.every_vehicle(args.fleet_id, keys.ACTUATOR))
+        heartbeats = node.bus.subscribe(keys.every_vehicle(args.fleet_id, keys.HEARTBEAT))
+        missing = wait_for_heartbeats(node, heartbeats, set(kinds) | {GCS_SYSID}, args.startup_timeout)
+        if missing:
+            raise FleetError(f"no HEARTBEAT from sysids {sorted(missing)} within {args.startup_timeout} s")
+        node.system_status = MAV_STATE_ACTIVE
+        node.heartbeat(force=True)
+        started = time.perf_counter()
+        for key, msg in physics.states():
+            node.bus.publish(key, msg)
+        for _ in range(ticks):
+            if node.stopping.is_set():
+                break
+            t = physics.time_s
+            if args.realtime:
+                _sleep_until(started + (t + physics.dt_s) / args.speed, node)
+            else:
+                commands.wait(lambda pending, t=t: _all_stamped(pending, t, kinds), args.deadline_ms / 1000.0)
+            for key, msg in physics.step(commands.drain()):
+                node.bus.publish(key, msg)
+            node.heartbeat()
+        wall_s = time.perf_counter() - started
+        return {
+            "sim_time_s": physics.time_s,
+            "wall_time_s": wall_s,
+            "ticks": physics.tick,
+            "lockstep_deadline_misses": sum(v.missed_commands for v in physics.vehicles.values()),
+            "transport": node.bus.totals(),
+        }
+
+
+def wait_for_heartbeats(node: ProcessBus, sub: ZenohSubscription, expected: set[int], timeout_s: float) -> set[int]:
+    """Heartbeat until every sysid in ``expected`` has sent one; returns those still missing."""
+    heard: set[int] = set()
+    deadline = time.monotonic() + timeout_s
+    while not expected <= heard and time.monotonic() < deadline and not node.stopping.is_set():
+        node.heartbeat()
+        sub.wait(lambda pending: expected <= heard | {m.sysid for m in pending if isinstance(m, HeartbeatMsg)},
+                 min(0.2, max(0.0, deadline - time.monotonic())))
+        heard.update(m.sysid for m in sub.drain() if isinstance(m, HeartbeatMsg))
+    return expected - heard
+
+
+def _all_stamped(pending, t: float, kinds) -> bool:
+    have = {m.sysid for m in pending if isinstance(m, ActuatorCommand) and abs(m.time_s - t) < 1e-7}
+    return len(have) >= len(kinds) and all(s in have for s in kinds)
+
+
+def _sleep_until(wall_target: float, node: ProcessBus) -> None:
+    remaining = wall_target - time.perf_counter()
+    if remaining > 0:
+        node.stopping.wait(remaining)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        print(json.dumps(run(args)), flush=True)
+    except (FleetError, NetworkConfigError, NetworkOpenError) as exc:
+        print(f"sim: error: {exc}", file=sys.stderr)
+        return 2
+    return 0

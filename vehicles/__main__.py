@@ -1,0 +1,5 @@
+import sys
+
+from vehicles.process import main
+
+sys.exit(main())

@@ -1,0 +1,124 @@
+"""A vehicle process: the UAV autopilot or one USV controller on the fleet network.
+
+    python -m vehicles SCENARIO --vehicle NAME [--gains default|paper] [--controller proposed|baseline]
+                       [--no-quantization] [--lockstep | --realtime] [network flags]
+
+It computes on every state the physics sends. In lockstep it first waits (up to
+``--deadline-ms``) for what the same tick uses in memory: neighbours' broadcasts
+of the previous tick, the leader setpoint when one is due, the fence.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from comms import keys
+from comms.network import NetworkConfigError, NetworkOpenError, add_network_arguments
+from comms.runtime import MAV_STATE_ACTIVE, ProcessBus
+from comms.schedule import every_ticks
+from comms.zenoh_bus import ZenohSubscription
+from fleet.errors import FleetError
+from fleet.scenario import GAIN_SET_NAMES, load_scenario
+from vehicles.build import build_vehicle
+from vehicles.lockstep import LockstepInbox
+from vehicles.velocity_loop import CONTROLLERS
+
+MAV_TYPES = {"uav": mavlink2.MAV_TYPE_QUADROTOR, "usv": mavlink2.MAV_TYPE_SURFACE_BOAT}
+IDLE_WAIT_S = 0.2
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m vehicles", description="One vehicle's controller process.")
+    p.add_argument("scenario", help="scenario file (TOML)")
+    who = p.add_mutually_exclusive_group(required=True)
+    who.add_argument("--vehicle", metavar="NAME", help="vehicle name in the scenario")
+    who.add_argument("--sysid", type=int, help="vehicle MAVLink system id in the scenario")
+    p.add_argument("--fleet-id", default="demo", help="fleet id in the key expressions (default: %(default)s)")
+    p.add_argument("--gains", choices=GAIN_SET_NAMES, default="default", help="gain set (default: %(default)s)")
+    p.add_argument("--controller", choices=CONTROLLERS, default="proposed", help="(default: %(default)s)")
+    p.add_argument("--no-quantization", action="store_true", help="send unquantized actuator commands")
+    clock = p.add_mutually_exclusive_group()
+    clock.add_argument("--lockstep", action="store_true", default=True, help="wait for each tick's inputs (default)")
+    clock.add_argument("--realtime", action="store_true", help="compute on each state with what has arrived")
+    p.add_argument("--deadline-ms", type=float, default=500.0,
+                   help="lockstep: wall time to wait for a tick's inputs (default: %(default)s)")
+    add_network_arguments(p)
+    return p.parse_args(argv)
+
+
+def _vehicle_name(scenario, args: argparse.Namespace) -> str:
+    if args.vehicle is not None:
+        names = [v.name for v in scenario.vehicles]
+        if args.vehicle not in names:
+            raise FleetError(f"no vehicle {args.vehicle!r} in {args.scenario}; vehicles: {', '.join(names)}")
+        return args.vehicle
+    for v in scenario.vehicles:
+        if v.sysid == args.sysid:
+            return v.name
+    raise FleetError(f"no vehicle with sysid {args.sysid} in {args.scenario}")
+
+
+def run(args: argparse.Namespace) -> int:
+    scenario = load_scenario(args.scenario)
+    name = _vehicle_name(scenario, args)
+    node = build_vehicle(scenario, name, args.fleet_id, args.gains, args.controller, not args.no_quantization)
+    me = scenario.vehicle(name)
+    kinds = {v.sysid: v.kind for v in scenario.vehicles}
+    period = scenario.time.control_period_s
+    inbox = LockstepInbox(
+        me.sysid, node.state_type, set(kinds), node.setup.role.leader_weight > 0, period,
+        node.broadcast_every, every_ticks(scenario.leader.setpoint_rate_hz, period),
+    )
+    node.warm_up()
+    misses = 0
+    with ProcessBus(args, args.fleet_id, me.sysid, kinds, MAV_TYPES[me.kind]) as proc:
+        subs = {keys.parse_key(k)[2]: proc.bus.subscribe(k) for k in node.subscriptions(args.fleet_id)}
+        state_sub = subs[keys.STATE]
+        proc.system_status = MAV_STATE_ACTIVE
+        while not proc.stopping.is_set():
+            proc.heartbeat()
+            if inbox.next_state_time() is None:
+                state_sub.wait(lambda pending: len(pending) > 0, IDLE_WAIT_S)
+            for sub in subs.values():
+                inbox.add(sub.drain())
+            t = inbox.next_state_time()
+            if t is None:
+                continue
+            if not args.realtime and not _wait_complete(inbox, subs, t, args.deadline_ms / 1000.0):
+                misses += 1
+            for key, msg in node.step(inbox.take(t)):
+                proc.bus.publish(key, msg)
+    print(f"{name}: stopped; lockstep input misses {misses}", file=sys.stderr)
+    return 0
+
+
+def _wait_complete(inbox: LockstepInbox, subs: dict[str, ZenohSubscription], t: float, timeout_s: float) -> bool:
+    """Gather messages until tick ``t`` lacks nothing or the deadline passes."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        for sub in subs.values():
+            inbox.add(sub.drain())
+        lacking = inbox.missing(t)
+        if not lacking:
+            return True
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            return False
+        stream = lacking[0].split()[0]
+        subs[_STREAM_OF[stream]].wait(lambda pending: len(pending) > 0, remaining)
+
+
+_STREAM_OF = {"fence": keys.FENCE, "leader": keys.LEADER, "position": keys.POSITION}
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        return run(args)
+    except (FleetError, NetworkConfigError, NetworkOpenError) as exc:
+        print(f"vehicles: error: {exc}", file=sys.stderr)
+        return 2
