@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -24,6 +25,16 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     compare = sub.add_parser("compare", help="run the proposed and the baseline controller on one scenario")
     _add_run_options(compare)
     compare.set_defaults(handler=cmd_compare)
+    up = sub.add_parser("up", help="run the fleet as one process per node over Zenoh, and record it")
+    _add_run_options(up)
+    up.add_argument("--controller", choices=CONTROLLERS, default="proposed",
+                    help="velocity-level controller (default: %(default)s)")
+    clock = up.add_mutually_exclusive_group()
+    clock.add_argument("--lockstep", action="store_true", help="lockstep clock (the default)")
+    clock.add_argument("--realtime", action="store_true", help="real-time clock")
+    up.add_argument("--speed", type=_positive_float, default=1.0, help="real-time speed factor (default: %(default)s)")
+    up.add_argument("--fleet-id", default=None, help="fleet id in the key expressions (default: a fresh one)")
+    up.set_defaults(handler=cmd_up)
 
 
 def _add_run_options(p: argparse.ArgumentParser) -> None:
@@ -66,6 +77,24 @@ def cmd_run(args: argparse.Namespace) -> int:
     write_json_atomic(out / "metrics.json", result.metrics)
     pictures = [] if args.no_figures else write_pictures(out, result.trajectory, scenario.report.first_figure_number)
     print_summary(result, out, pictures)
+    return 0
+
+
+def cmd_up(args: argparse.Namespace) -> int:
+    from fleet.up import run_distributed
+
+    scenario = load_scenario(args.scenario)
+    out = prepare_folder(args.out)
+    fleet_id = args.fleet_id or f"up{os.getpid()}"
+    options = RunOptions(gains=args.gains, controller=args.controller, quantization=not args.no_quantization,
+                         seed=args.seed, fleet_id=fleet_id)
+    print(f"fleet {fleet_id}: starting physics, {len(scenario.vehicles)} vehicles and the GCS", file=sys.stderr)
+    result = run_distributed(args.scenario, options, args.duration, out, realtime=args.realtime, speed=args.speed)
+    write_trajectory(out / "trajectory.npz", result.trajectory)
+    write_json_atomic(out / "metrics.json", result.metrics)
+    pictures = [] if args.no_figures else write_pictures(out, result.trajectory, scenario.report.first_figure_number)
+    print_summary(result, out, pictures)
+    print(f"tlog:       {out / 'fleet.tlog'} ({result.metrics['tlog_frames']} frames)")
     return 0
 
 

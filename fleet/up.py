@@ -166,11 +166,10 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
     physics_counters = json.loads(children[0].stdout.strip().splitlines()[-1])
     traj = recorder.arrays()
     traj.update(scenario_constants(scenario))
-    metrics = run_metrics(scenario, options, traj, wall_s)
+    metrics = run_metrics(scenario, options, traj, physics_counters["wall_time_s"])
     metrics.update(transport="zenoh", clock="realtime" if realtime else "lockstep",
                    lockstep_deadline_misses=physics_counters["lockstep_deadline_misses"],
-                   physics_wall_time_s=physics_counters["wall_time_s"],
-                   realtime_factor=metrics["sim_time_s"] / physics_counters["wall_time_s"],
+                   launcher_wall_time_s=wall_s, physics_transport=physics_counters["transport"],
                    tlog_frames=tlog.frames if tlog is not None else None)
     return RunResult(traj, metrics)
 

@@ -1,0 +1,93 @@
+"""The distributed fleet: one OS process per node over Zenoh on loopback.
+
+These start real processes (physics, five vehicles, the GCS mission) around a
+Zenoh router in the launcher; every wait is on a condition with a timeout.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink import mavutil
+
+from fleet.build import RunOptions
+from fleet.run import run_in_memory
+from fleet.scenario import load_scenario
+from fleet.up import run_distributed
+
+ROOT = Path(__file__).resolve().parents[1]
+CASE1 = ROOT / "scenarios" / "case1.toml"
+EQUIVALENCE_S = 20.0
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def distributed(tmp_path_factory):
+    out = tmp_path_factory.mktemp("up")
+    result = run_distributed(CASE1, RunOptions(fleet_id=f"eq{os.getpid()}"), EQUIVALENCE_S, out)
+    return result, out
+
+
+def test_distributed_lockstep_run_equals_the_in_memory_run(distributed):
+    """With a perfect link and the lockstep clock, 20 s of Case 1 over Zenoh give the trajectories of
+    the in-memory run that carries the same wire values (tolerance 1e-6 m; measured: identical)."""
+    result, _ = distributed
+    memory = run_in_memory(load_scenario(CASE1), RunOptions(wire_fidelity=True), EQUIVALENCE_S)
+    assert result.metrics["lockstep_deadline_misses"] == 0
+    assert result.trajectory["t_s"].shape == memory.trajectory["t_s"].shape
+    gap = np.abs(result.trajectory["position_m"] - memory.trajectory["position_m"]).max()
+    assert gap <= 1e-6
+    assert np.abs(result.trajectory["command_quantized"] - memory.trajectory["command_quantized"])[
+        np.isfinite(memory.trajectory["command_quantized"])].max() <= 1e-6
+
+
+def test_tlog_opens_with_pymavlink_and_holds_every_heartbeat(distributed):
+    """fleet.tlog parses with mavutil and holds HEARTBEATs from every vehicle, the physics and the GCS."""
+    _, out = distributed
+    log = mavutil.mavlink_connection(str(out / "fleet.tlog"))
+    senders, types = set(), set()
+    while (msg := log.recv_match()) is not None:
+        types.add(msg.get_type())
+        if msg.get_type() == "HEARTBEAT":
+            senders.add(msg.get_srcSystem())
+    assert {1, 2, 3, 4, 5, 250, 255} <= senders
+    assert {"ODOMETRY", "HIL_ACTUATOR_CONTROLS", "LOCAL_POSITION_NED", "SET_POSITION_TARGET_LOCAL_NED"} <= types
+
+
+def _fleet_processes(fleet_id: str) -> list[str]:
+    done = subprocess.run(["pgrep", "-f", "--", f"fleet-id {fleet_id}"], capture_output=True, text=True)
+    return done.stdout.split()
+
+
+def test_sigint_stops_every_process_and_leaves_a_readable_tlog(tmp_path):
+    """Ctrl-C on `fleet up` ends it with exit 130, no child left behind, and a tlog that parses."""
+    fleet_id = f"sig{os.getpid()}"
+    out = tmp_path / "run"
+    launcher = subprocess.Popen([sys.executable, "-m", "fleet.cli", "up", str(CASE1), "--out", str(out),
+                                 "--duration", "60", "--fleet-id", fleet_id, "--no-figures"],
+                                cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    tlog = out / "fleet.tlog"
+    deadline = time.monotonic() + 60.0
+    while time.monotonic() < deadline and not (tlog.exists() and tlog.stat().st_size > 50_000):
+        assert launcher.poll() is None, launcher.stderr.read()
+        time.sleep(0.1)  # polling a file that another process writes; bounded by the deadline
+    assert tlog.exists() and tlog.stat().st_size > 50_000
+    assert len(_fleet_processes(fleet_id)) == 8  # the launcher, physics, five vehicles, the GCS
+    launcher.send_signal(signal.SIGINT)
+    _, stderr = launcher.communicate(timeout=30)
+    assert launcher.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    assert _fleet_processes(fleet_id) == []
+    log = mavutil.mavlink_connection(str(tlog))
+    count = 0
+    while log.recv_match() is not None:
+        count += 1
+    assert count > 100
