@@ -31,7 +31,8 @@ from comms.zenoh_bus import ZenohBus
 from fleet.build import RunOptions, leader_trajectory
 from fleet.errors import FleetError
 from fleet.run import RunResult, run_metrics, scenario_constants
-from fleet.scenario import Scenario, load_scenario
+from fleet.scenario import load_scenario
+from fleet.topology import fleet_processes
 from gcs.recorder import RecordedVehicle, Recorder
 from gcs.tlog import TlogWriter
 
@@ -79,24 +80,6 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def _children(scenario_path: Path, scenario: Scenario, options: RunOptions, duration_s: float, endpoint: str,
-              realtime: bool, speed: float) -> list[Child]:
-    net = ["--fleet-id", options.fleet_id, "--mode", "client", "--connect", endpoint]
-    clock = ["--realtime"] if realtime else ["--lockstep"]
-    py = [sys.executable, "-m"]
-    physics = Child("physics", py + ["sim", str(scenario_path), "--duration", repr(duration_s), "--seed",
-                                     str(options.seed), "--speed", repr(speed)] + clock + net)
-    vehicles = []
-    for v in scenario.vehicles:
-        argv = py + ["vehicles", str(scenario_path), "--vehicle", v.name, "--gains", options.gains,
-                     "--controller", options.controller] + clock + net
-        if not options.quantization:
-            argv.append("--no-quantization")
-        vehicles.append(Child(v.name, argv))
-    gcs = Child("gcs", py + ["gcs", "mission", "start", str(scenario_path)] + net)
-    return [physics, *vehicles, gcs]
-
-
 def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float | None = None,
                     out_dir: Path | None = None, realtime: bool = False, speed: float = 1.0,
                     timeout_s: float = 600.0) -> RunResult:
@@ -114,7 +97,8 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
     bus = ZenohBus(session, wire.encode, wire.decode)
     raw_bus = ZenohBus(session, bytes, lambda raw, key: raw)
     tlog = TlogWriter(out_dir / "fleet.tlog") if out_dir is not None else None
-    children = _children(scenario_path, scenario, options, duration_s, endpoint, realtime, speed)
+    children = [Child(p.name, [sys.executable, "-m", *p.argv])
+                for p in fleet_processes(scenario_path, scenario, options, duration_s, endpoint, realtime, speed)]
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:

@@ -1,0 +1,37 @@
+"""The fleet's processes, in one place: what ``fleet up`` starts and what
+docker-compose runs are both read from :func:`fleet_processes`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from fleet.build import RunOptions
+from fleet.scenario import Scenario
+
+
+@dataclass(frozen=True, slots=True)
+class FleetProcess:
+    """One node: its name and its ``python -m`` arguments (module first)."""
+
+    name: str
+    role: str
+    argv: tuple[str, ...]
+
+
+def fleet_processes(scenario_path: Path | str, scenario: Scenario, options: RunOptions, duration_s: float,
+                    endpoint: str, realtime: bool = False, speed: float = 1.0) -> list[FleetProcess]:
+    """Physics, one process per vehicle, and the GCS mission, as clients of the router at ``endpoint``."""
+    net = ("--fleet-id", options.fleet_id, "--mode", "client", "--connect", endpoint)
+    clock = ("--realtime",) if realtime else ("--lockstep",)
+    path = str(scenario_path)
+    processes = [FleetProcess("physics", "physics", ("sim", path, "--duration", repr(duration_s), "--seed",
+                                                     str(options.seed), "--speed", repr(speed), *clock, *net))]
+    for v in scenario.vehicles:
+        argv = ("vehicles", path, "--vehicle", v.name, "--gains", options.gains, "--controller", options.controller,
+                *clock, *net)
+        if not options.quantization:
+            argv += ("--no-quantization",)
+        processes.append(FleetProcess(v.name, v.kind, argv))
+    processes.append(FleetProcess("gcs", "gcs", ("gcs", "mission", "start", path, *net)))
+    return processes
