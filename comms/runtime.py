@@ -20,6 +20,7 @@ from comms.zenoh_bus import ZenohBus
 
 MAV_STATE_STANDBY = 3
 MAV_STATE_ACTIVE = 4
+MAV_STATE_CRITICAL = 5
 HEARTBEAT_PERIOD_S = 1.0
 
 
@@ -32,6 +33,7 @@ class ProcessBus:
         self.sysid = source_system
         self.mav_type = mav_type
         self.system_status = MAV_STATE_STANDBY
+        self.custom_mode = 0
         self.stopping = threading.Event()
         self.wire = FleetWire(source_system, vehicle_kinds)
         self.session = open_session(zenoh_config(args))
@@ -49,7 +51,8 @@ class ProcessBus:
         now = time.monotonic()
         if force or now - self._last_heartbeat >= HEARTBEAT_PERIOD_S:
             self._last_heartbeat = now
-            self.bus.publish(self._heartbeat_key, HeartbeatMsg(self.sysid, self.mav_type, self.system_status, 0))
+            self.bus.publish(self._heartbeat_key,
+                             HeartbeatMsg(self.sysid, self.mav_type, self.system_status, self.custom_mode))
 
     def close(self) -> None:
         self.bus.close()

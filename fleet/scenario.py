@@ -166,6 +166,16 @@ class UavMissionConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class FailsafeConfig:
+    """What a vehicle does when its links go quiet (sim time)."""
+
+    leader_timeout_s: float = positive()
+    neighbour_timeout_s: float = positive()
+    hold_gain_per_s: float = positive()
+    hold_speed_max_m_s: float = positive()
+
+
+@dataclass(frozen=True, slots=True)
 class ReportConfig:
     first_figure_number: int = positive()
     transient_s: float = nonnegative()
@@ -251,6 +261,7 @@ class Scenario:
     communication: CommunicationConfig
     known_model: KnownModelConfig
     uav_mission: UavMissionConfig
+    failsafe: FailsafeConfig
     report: ReportConfig
     randomization: RandomizationConfig
     gains: GainSets

@@ -44,6 +44,9 @@ class VehicleSetup:
     gravity_m_s2: float
     altitude_target_m: float
     yaw_target_rad: float
+    leader_timeout_s: float
+    hold_gain_per_s: float
+    hold_speed_max_m_s: float
 
 
 def formation_role(scenario: Scenario, name: str) -> FormationRole:
@@ -91,7 +94,8 @@ def vehicle_setup(scenario: Scenario, name: str, gains_name: str, controller: st
         controller=controller,
         guidance=GuidanceGains(tuple(gains.guidance_gain_m_s), gains.guidance_epsilon_m,
                                gains.observer_k1_per_s, gains.observer_k2_per_s2,
-                               scenario.communication.extrapolate_neighbours),
+                               scenario.communication.extrapolate_neighbours,
+                               scenario.failsafe.neighbour_timeout_s),
         radii=AvoidanceRadii(a.collision_radius_lower_m, a.collision_radius_upper_m,
                              a.obstacle_radius_lower_m, a.obstacle_radius_upper_m, a.barrier_margin_m),
         sliding_mode=SlidingModeGains(
@@ -129,4 +133,7 @@ def vehicle_setup(scenario: Scenario, name: str, gains_name: str, controller: st
         gravity_m_s2=km.gravity_m_s2,
         altitude_target_m=scenario.uav_mission.altitude_target_m,
         yaw_target_rad=scenario.uav_mission.yaw_target_rad,
+        leader_timeout_s=scenario.failsafe.leader_timeout_s,
+        hold_gain_per_s=scenario.failsafe.hold_gain_per_s,
+        hold_speed_max_m_s=scenario.failsafe.hold_speed_max_m_s,
     )

@@ -40,6 +40,7 @@ class GuidanceGains:
     observer_k1_per_s: float
     observer_k2_per_s2: float
     extrapolate_neighbours: bool
+    neighbour_timeout_s: float
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,6 +66,7 @@ class FormationGuidance:
         self.observer = ExtendedStateObserver(gains.observer_k1_per_s, gains.observer_k2_per_s2)
         self.reports: dict[int, tuple[float, float, float, float, float]] = {}
         self.positions: dict[int, tuple[float, float]] = {}
+        self.fresh: set[int] = set()
         self.obstacles: list[tuple[float, float]] = []
         self._active: tuple[int, ...] | None = None
         self.last_error: tuple[float, float] = (0.0, 0.0)
@@ -74,27 +76,45 @@ class FormationGuidance:
         if sysid != self.role.sysid:
             self.reports[sysid] = (time_s, x_m, y_m, vx_m_s, vy_m_s)
 
-    def _update_positions(self, time_s: float) -> None:
-        """Neighbours' positions now: each report held, or moved on by its velocity
-        times its age when ``extrapolate_neighbours`` is set."""
+    def refresh(self, time_s: float) -> None:
+        """Others' positions now: each report moved on by its velocity times its age
+        (``extrapolate_neighbours``), or held. A report older than
+        ``neighbour_timeout_s`` is held where it was and leaves the consensus
+        (the vehicle re-weights over the neighbours it still hears); it stays
+        in the collision field, since the vessel is still out there."""
         extrapolate = self.gains.extrapolate_neighbours
+        timeout = self.gains.neighbour_timeout_s
         positions = self.positions
+        fresh = self.fresh
+        fresh.clear()
         for sysid, (t, x, y, vx, vy) in self.reports.items():
-            age = time_s - t if extrapolate else 0.0
+            age = time_s - t
+            if age <= timeout:
+                fresh.add(sysid)
+            else:
+                age = 0.0
+            if not extrapolate:
+                age = 0.0
             positions[sysid] = (x + vx * age, y + vy * age)
+
+    @property
+    def lost_neighbours(self) -> list[int]:
+        """Graph neighbours heard before and silent for longer than the timeout."""
+        return [nb.sysid for nb in self.role.neighbours if nb.sysid in self.reports and nb.sysid not in self.fresh]
 
     def step(self, time_s: float, p: tuple[float, float], v: tuple[float, float], leader: LeaderEstimate | None,
              dt_s: float) -> tuple[float, float] | None:
-        """Velocity command (U_c, V_c) of eq. (35), or None with no one to follow yet."""
-        self._update_positions(time_s)
+        """Velocity command (U_c, V_c) of eq. (35), or None with no one to follow yet.
+
+        Uses the positions of the last :meth:`refresh`."""
         role = self.role
         zx = zy = 0.0
         degree = 0.0
         active = []
         for nb in role.neighbours:
-            pos = self.positions.get(nb.sysid)
-            if pos is None:
+            if nb.sysid not in self.fresh:
                 continue
+            pos = self.positions[nb.sysid]
             active.append(nb.sysid)
             dx_d = role.offset_m[0] - nb.offset_m[0]
             dy_d = role.offset_m[1] - nb.offset_m[1]

@@ -7,6 +7,9 @@ message; with none, it only files what it heard.
 
 from __future__ import annotations
 
+import math
+from enum import IntEnum
+
 from comms import keys
 from comms.messages import (
     ActuatorCommand,
@@ -24,7 +27,21 @@ from vehicles.rbf import RbfFeatures
 from vehicles.velocity_loop import VelocityLoop
 
 
+class Mode(IntEnum):
+    """Flight modes, sent as HEARTBEAT custom_mode."""
+
+    STANDBY = 0
+    FORMATION = 1
+    HOLD = 2
+
+
 class VehicleNode:
+    """Modes: FORMATION follows the guidance law; HOLD keeps the controlled point
+    where it was when the hold began. A vehicle holds on its own (a failsafe,
+    ``failsafe`` says why) when the leader it is pinned to has sent nothing for
+    ``leader_timeout_s``, or when every link it had (leader and neighbours) is
+    gone; it rejoins the formation when they return."""
+
     state_type: type = object
 
     def __init__(self, setup: VehicleSetup, fleet_id: str) -> None:
@@ -36,6 +53,9 @@ class VehicleNode:
         self.velocity_loop = VelocityLoop(setup.controller, setup.sliding_mode, features,
                                           setup.command_filter_time_constant_s)
         self.leader: LeaderSetpoint | None = None
+        self.mode = Mode.FORMATION
+        self.failsafe: str | None = None
+        self.hold_point: tuple[float, float] | None = None
         self.last_time_s: float | None = None
         self.broadcast_every = every_ticks(1.0 / setup.broadcast_period_s, setup.control_period_s)
         self.actuator_key = keys.vehicle_key(fleet_id, sysid, keys.ACTUATOR)
@@ -88,6 +108,33 @@ class VehicleNode:
                 quantize(velocity[0], vstep), quantize(velocity[1], vstep),
             )))
         return out
+
+    def velocity_command(self, time_s: float, p: tuple[float, float], v: tuple[float, float],
+                         dt_s: float) -> tuple[float, float] | None:
+        """The guidance command in FORMATION, the hold command in HOLD or a failsafe."""
+        self.guidance.refresh(time_s)
+        self.failsafe = self._failsafe_reason(time_s)
+        if self.failsafe is None and self.mode == Mode.FORMATION:
+            self.hold_point = None
+            return self.guidance.step(time_s, p, v, self.leader_at(time_s), dt_s)
+        if self.hold_point is None:
+            self.hold_point = p
+        s = self.setup
+        ex, ey = p[0] - self.hold_point[0], p[1] - self.hold_point[1]
+        scale = s.hold_gain_per_s
+        speed = scale * math.hypot(ex, ey)
+        if speed > s.hold_speed_max_m_s:
+            scale *= s.hold_speed_max_m_s / speed
+        return (-scale * ex, -scale * ey)
+
+    def _failsafe_reason(self, time_s: float) -> str | None:
+        pinned = self.setup.role.leader_weight > 0.0
+        if pinned and self.leader is not None and time_s - self.leader.time_s > self.setup.leader_timeout_s:
+            return "leader lost"
+        lost = self.guidance.lost_neighbours
+        if lost and not self.guidance.fresh & {nb.sysid for nb in self.setup.role.neighbours} and not pinned:
+            return "links lost"
+        return None
 
     def leader_at(self, time_s: float) -> LeaderEstimate | None:
         """The last leader setpoint extrapolated to ``time_s`` (constant acceleration)."""

@@ -18,13 +18,14 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from comms import keys
 from comms.network import NetworkConfigError, NetworkOpenError, add_network_arguments
-from comms.runtime import MAV_STATE_ACTIVE, ProcessBus
+from comms.runtime import MAV_STATE_ACTIVE, MAV_STATE_CRITICAL, ProcessBus
 from comms.schedule import every_ticks
 from comms.zenoh_bus import ZenohSubscription
 from fleet.errors import FleetError
 from fleet.scenario import GAIN_SET_NAMES, load_scenario
 from vehicles.build import build_vehicle
 from vehicles.lockstep import LockstepInbox
+from vehicles.node import Mode
 from vehicles.velocity_loop import CONTROLLERS
 
 MAV_TYPES = {"uav": mavlink2.MAV_TYPE_QUADROTOR, "usv": mavlink2.MAV_TYPE_SURFACE_BOAT}
@@ -92,6 +93,8 @@ def run(args: argparse.Namespace) -> int:
                 misses += 1
             for key, msg in node.step(inbox.take(t)):
                 proc.bus.publish(key, msg)
+            proc.custom_mode = int(Mode.HOLD if node.failsafe else node.mode)
+            proc.system_status = MAV_STATE_CRITICAL if node.failsafe else MAV_STATE_ACTIVE
     print(f"{name}: stopped; lockstep input misses {misses}", file=sys.stderr)
     return 0
 

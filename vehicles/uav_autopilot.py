@@ -28,7 +28,7 @@ class UavAutopilot(VehicleNode):
         s = self.setup
         x, y, z = state.position_m
         vx, vy, vz = state.velocity_m_s
-        command = self.guidance.step(state.time_s, (x, y), (vx, vy), self.leader_at(state.time_s), dt_s)
+        command = self.velocity_command(state.time_s, (x, y), (vx, vy), dt_s)
         if command is None:
             fx = fy = 0.0
             command = (0.0, 0.0)

@@ -16,7 +16,7 @@ class UsvController(VehicleNode):
             state.x_m, state.y_m, state.yaw_rad, state.surge_m_s, state.sway_m_s, state.yaw_rate_rad_s,
             s.usv_hand_point_distance_m,
         )
-        command = self.guidance.step(state.time_s, (px, py), (vx, vy), self.leader_at(state.time_s), dt_s)
+        command = self.velocity_command(state.time_s, (px, py), (vx, vy), dt_s)
         if command is None:
             return (0.0, 0.0), (0.0, 0.0), (px, py, 0.0), (vx, vy)
         input_gain = 1.0 / s.usv_surge_mass_kg

@@ -1,0 +1,87 @@
+"""Vehicle failsafes, driven with synthetic messages: silent neighbours leave the
+consensus, a lost leader or lost links put the vehicle in a hold it leaves when
+they return."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from comms.messages import LeaderSetpoint, ObstacleSet, PositionBroadcast, UavStateMsg, UsvStateMsg
+from fleet.scenario import load_scenario
+from vehicles.build import build_vehicle
+
+CASE1 = Path(__file__).resolve().parents[1] / "scenarios" / "case1.toml"
+DT_S = 0.01
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return load_scenario(CASE1)
+
+
+def _usv_state(sysid: int, t: float) -> UsvStateMsg:
+    return UsvStateMsg(sysid, t, -7.0 + 1.2 * t, -7.0 + 0.4 * t, 0.32175, 1.26, 0.0, 0.0)
+
+
+def _broadcast(sysid: int, t: float, x: float, y: float) -> PositionBroadcast:
+    return PositionBroadcast(sysid, t, x + 1.2 * t, y + 0.4 * t, 0.0, 1.2, 0.4)
+
+
+def test_usv_holds_when_every_neighbour_is_silent_and_rejoins_when_they_return(scenario):
+    """USV4 (graph neighbour: USV2 only) holds within the 1 s timeout of USV2 going silent, reports why,
+    keeps its position, and follows the formation again once USV2 is heard."""
+    node = build_vehicle(scenario, "usv4", "test", "default", "proposed", True)
+    usv2 = scenario.vehicle("usv2")
+    fence = ObstacleSet(0.0, ())
+    t = 0.0
+    for k in range(200):  # 2 s with USV2 heard every tick
+        t = k * DT_S
+        node.step([fence, _broadcast(usv2.sysid, t - DT_S, -7.0, -7.0), _usv_state(5, t)])
+        assert node.failsafe is None
+    silent_from = t
+    held_at = None
+    for k in range(200, 400):  # 2 s of silence
+        t = k * DT_S
+        node.step([_usv_state(5, t)])
+        if node.failsafe is not None and held_at is None:
+            held_at = t
+    assert held_at is not None and held_at - silent_from <= 1.0 + 2 * DT_S  # neighbour_timeout_s = 1.0
+    assert node.failsafe == "links lost" and node.hold_point is not None
+    t += DT_S
+    node.step([_broadcast(usv2.sysid, t - DT_S, -7.0, -7.0), _usv_state(5, t)])
+    assert node.failsafe is None and node.hold_point is None
+
+
+def test_uav_holds_after_the_leader_timeout_and_resumes_with_the_leader(scenario):
+    """The pinned UAV extrapolates the leader for leader_timeout_s = 2 s, then holds; a new setpoint ends it."""
+    node = build_vehicle(scenario, "uav", "test", "default", "proposed", True)
+
+    def state(t: float) -> UavStateMsg:
+        return UavStateMsg(1, t, (1.2 * t, 0.4 * t, 8.0), (1.2, 0.4, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+    node.step([ObstacleSet(0.0, ()), LeaderSetpoint(0.0, (0.0, 0.0), (1.2, 0.4), (0.0, 0.0)), state(0.0)])
+    for k in range(1, 200):
+        node.step([state(k * DT_S)])
+        assert node.failsafe is None  # still extrapolating the last setpoint
+    for k in range(200, 210):
+        node.step([state(k * DT_S)])
+    assert node.failsafe == "leader lost"
+    t = 2.1
+    node.step([LeaderSetpoint(t, (1.2 * t, 0.4 * t), (1.2, 0.4), (0.0, 0.0)), state(t)])
+    assert node.failsafe is None
+
+
+def test_a_silent_neighbour_leaves_the_consensus_but_not_the_collision_field(scenario):
+    """After the timeout a neighbour no longer counts in the formation error, but its last position still repels."""
+    node = build_vehicle(scenario, "usv1", "test", "default", "proposed", True)
+    g = node.guidance
+    g.heard(3, 0.0, 0.0, 0.0, 0.0, 0.0)
+    g.heard(4, 0.0, 10.0, 10.0, 0.0, 0.0)
+    g.refresh(0.5)
+    assert g.fresh == {3, 4}
+    g.heard(4, 1.4, 10.0, 10.0, 0.0, 0.0)
+    g.refresh(1.5)
+    assert g.fresh == {4} and g.lost_neighbours == [3]
+    assert g.positions[3] == (0.0, 0.0)  # held where last heard, still avoided
