@@ -1,0 +1,242 @@
+"""docker-compose.yml against the native launcher: both come from fleet.topology.fleet_processes.
+
+No Docker engine is needed: the committed file is compared with what
+fleet.compose renders, its services with the launcher's argv, and the router
+entry point runs as a subprocess on 127.0.0.1 (multicast scouting off). Every
+wait is on a condition with a timeout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+import zenoh
+
+from comms.network import add_network_arguments, open_session, zenoh_config
+from fleet import compose
+from fleet.build import RunOptions
+from fleet.scenario import Scenario, load_scenario
+from fleet.topology import fleet_processes
+
+pytestmark = pytest.mark.timeout(60)
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+COMPOSE_FILE = REPO_ROOT / "docker-compose.yml"
+SCENARIO_ON_HOST = "scenarios/case1.toml"
+REGENERATE = f"python -m fleet.compose {SCENARIO_ON_HOST} > docker-compose.yml"
+NETWORK_FLAGS = {"--mode": 1, "--connect": 1, "--listen": 1, "--config": 1,
+                 "--multicast-scouting": 0, "--no-multicast-scouting": 0}
+WAIT_S = 15.0
+
+
+@pytest.fixture(scope="module")
+def scenario() -> Scenario:
+    return load_scenario(REPO_ROOT / SCENARIO_ON_HOST)
+
+
+@pytest.fixture(scope="module")
+def options() -> RunOptions:
+    return RunOptions(fleet_id=compose.COMPOSE_FLEET_ID)
+
+
+@pytest.fixture(scope="module")
+def document(scenario: Scenario, options: RunOptions) -> dict[str, Any]:
+    return compose.compose_document(compose.SCENARIO_IN_CONTAINER, scenario, options, scenario.time.duration_s,
+                                    scenario_on_host=SCENARIO_ON_HOST)
+
+
+def parse_generated_yaml(text: str) -> Any:
+    """Read the subset fleet.compose writes: 2-space block mappings and sequences of JSON scalars."""
+    root: dict[str, Any] = {}
+    stack: list[tuple[int, Any]] = [(0, root)]
+    pending: tuple[int, dict[str, Any], str] | None = None  # a "key:" whose block comes next
+    for line in text.splitlines():
+        if not line.strip() or line.lstrip().startswith("#"):
+            continue
+        indent = len(line) - len(line.lstrip(" "))
+        body = line.strip()
+        if pending is not None:
+            p_indent, parent, key = pending
+            assert indent > p_indent, f"empty block under {key!r}"
+            parent[key] = [] if body.startswith("- ") else {}
+            stack.append((indent, parent[key]))
+            pending = None
+        while stack[-1][0] > indent:
+            stack.pop()
+        level, container = stack[-1]
+        assert level == indent, f"bad indentation: {line!r}"
+        if body.startswith("- "):
+            container.append(json.loads(body[2:]))
+        else:
+            key, _, value = body.partition(":")
+            if value.strip():
+                container[key] = json.loads(value)
+            else:
+                pending = (indent, container, key)
+    assert pending is None, "block key without a block at the end"
+    return root
+
+
+def strip_network(argv: list[str] | tuple[str, ...]) -> list[str]:
+    out, skip = [], 0
+    for arg in argv:
+        if skip:
+            skip -= 1
+        elif arg in NETWORK_FLAGS:
+            skip = NETWORK_FLAGS[arg]
+        else:
+            out.append(arg)
+    return out
+
+
+def network_config(argv: list[str], volumes: list[str]) -> zenoh.Config:
+    """The Zenoh configuration a service's command builds, with its --config file read from the host."""
+    parser = argparse.ArgumentParser()
+    add_network_arguments(parser)
+    args, _ = parser.parse_known_args(argv)
+    if args.config is not None:
+        mounts = {v.split(":")[1]: v.split(":")[0] for v in volumes}
+        args.config = str(REPO_ROOT / mounts[args.config])
+    return zenoh_config(args)
+
+
+def get(config: zenoh.Config, key: str) -> Any:
+    return json.loads(config.get_json(key))
+
+
+# -- (1) the committed file is what the topology renders -------------------------
+
+def test_committed_compose_file_is_regenerated(scenario: Scenario, options: RunOptions) -> None:
+    expected = compose.render_compose(compose.SCENARIO_IN_CONTAINER, scenario, options, scenario.time.duration_s,
+                                      scenario_on_host=SCENARIO_ON_HOST)
+    committed = COMPOSE_FILE.read_text(encoding="utf-8") if COMPOSE_FILE.exists() else ""
+    assert committed == expected, f"docker-compose.yml is stale: regenerate it with `{REGENERATE}`"
+
+
+def test_cli_prints_the_committed_file(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.chdir(REPO_ROOT)
+    assert compose.main([SCENARIO_ON_HOST]) == 0
+    assert capsys.readouterr().out == COMPOSE_FILE.read_text(encoding="utf-8"), f"regenerate with `{REGENERATE}`"
+
+
+def test_yaml_text_means_the_document(document: dict[str, Any]) -> None:
+    assert parse_generated_yaml(COMPOSE_FILE.read_text(encoding="utf-8")) == document
+
+
+def test_pyyaml_reads_the_document(document: dict[str, Any]) -> None:
+    yaml = pytest.importorskip("yaml", reason="PyYAML is not installed (the subset reader test still runs)")
+    assert yaml.safe_load(COMPOSE_FILE.read_text(encoding="utf-8")) == document
+
+
+# -- (2) compose runs what the launcher runs ------------------------------------
+
+def test_one_service_per_fleet_process_plus_router(document: dict[str, Any], scenario: Scenario,
+                                                   options: RunOptions) -> None:
+    names = [p.name for p in fleet_processes(SCENARIO_ON_HOST, scenario, options, 1.0, "tcp/127.0.0.1:7447")]
+    assert list(document["services"]) == [compose.ROUTER_SERVICE, *names]
+
+
+def test_commands_equal_the_launchers_argv(document: dict[str, Any], scenario: Scenario, options: RunOptions) -> None:
+    duration_s = scenario.time.duration_s
+    native = fleet_processes(Path(SCENARIO_ON_HOST), scenario, options, duration_s, "tcp/127.0.0.1:41234")
+    for process in native:
+        service = document["services"][process.name]
+        [volume] = service["volumes"]
+        source, target, *mode = volume.split(":")
+        assert (Path(source), mode) == (Path(SCENARIO_ON_HOST), ["ro"]), f"{process.name}: {volume}"
+        # What `fleet up` runs is `sys.executable -m <argv>`; the container's python is `python`.
+        launched = [SCENARIO_ON_HOST if arg == str(Path(SCENARIO_ON_HOST)) else arg for arg in process.argv]
+        in_container = [SCENARIO_ON_HOST if arg == target else arg for arg in service["command"]]
+        assert in_container[:2] == ["python", "-m"]
+        assert strip_network(in_container[2:]) == strip_network(launched), process.name
+
+
+def test_clients_connect_to_the_router_explicitly(document: dict[str, Any]) -> None:
+    services = document["services"]
+    router = services[compose.ROUTER_SERVICE]
+    router_config = network_config(router["command"], router["volumes"])
+    assert get(router_config, "mode") == "router"
+    listen_ports = {e.rsplit(":", 1)[1] for e in get(router_config, "listen/endpoints")}
+    assert get(router_config, "scouting/multicast/enabled") is False
+    assert any(f", {port})" in router["healthcheck"]["test"][-1] for port in listen_ports)
+    for name, service in services.items():
+        assert service["restart"] == "no" and service["init"] is True
+        if name == compose.ROUTER_SERVICE:
+            continue
+        config = network_config(service["command"], service["volumes"])
+        assert get(config, "mode") == "client", name
+        [endpoint] = get(config, "connect/endpoints")
+        proto, host_port = endpoint.split("/", 1)
+        host, port = host_port.rsplit(":", 1)
+        assert (proto, host) == ("tcp", compose.ROUTER_SERVICE) and port in listen_ports, name
+        assert get(config, "scouting/multicast/enabled") is False, name
+        assert service["depends_on"] == {compose.ROUTER_SERVICE: {"condition": "service_healthy"}}, name
+        assert service["stop_signal"] == "SIGINT", name
+        assert all(v.endswith(":ro") for v in service["volumes"]), name
+    assert not any("--multicast-scouting" in s["command"] for s in services.values())
+
+
+# -- (3) the router entry point -------------------------------------------------
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.parametrize("stop_signal", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_router_starts_relays_and_stops_on_signal(stop_signal: signal.Signals) -> None:
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    router = subprocess.Popen([sys.executable, "-m", "fleet.compose", "--router", "--listen", endpoint],
+                              cwd=REPO_ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        assert router.stderr is not None
+        said = ""
+        while "listening on" not in said:  # until its ready line, or EOF if it died; the test timeout bounds this
+            line = router.stderr.readline()
+            assert line, f"the router ended before it was ready: {said}"
+            said += line
+        assert endpoint in said, said
+        client_args = argparse.Namespace(mode="client", connect=[endpoint])
+        with open_session(zenoh_config(client_args)) as a, open_session(zenoh_config(client_args)) as b:
+            heard = threading.Event()
+            sub = b.declare_subscriber("compose/test", lambda sample: heard.set())
+            deadline = time.monotonic() + WAIT_S
+            while not heard.is_set() and time.monotonic() < deadline:
+                a.put("compose/test", b"ping")  # again until b's subscription has reached the router
+                heard.wait(0.1)
+            sub.undeclare()
+            assert heard.is_set(), "no sample relayed through the router"
+        router.send_signal(stop_signal)
+        assert router.wait(timeout=WAIT_S) == 0
+        assert "stopped" in router.stderr.read()
+    finally:
+        if router.poll() is None:
+            router.kill()
+            router.wait()
+
+
+# -- (4) docker compose's own check, where it can run ---------------------------
+
+def test_docker_compose_config_accepts_the_file() -> None:
+    docker = shutil.which("docker")
+    if docker is None:
+        pytest.skip("no docker client on this machine")
+    version = subprocess.run([docker, "compose", "version"], capture_output=True, text=True, timeout=30)
+    if version.returncode != 0:
+        reason = (version.stderr.strip().splitlines() or [f"exit {version.returncode}"])[0]
+        pytest.skip(f"the docker compose plugin is not installed ({reason})")
+    check = subprocess.run([docker, "compose", "-f", str(COMPOSE_FILE), "config", "-q"], cwd=REPO_ROOT,
+                           capture_output=True, text=True, timeout=60)
+    assert check.returncode == 0, check.stderr
