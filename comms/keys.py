@@ -6,7 +6,8 @@
 Streams: ``state`` (physics -> vehicle), ``actuator`` (vehicle -> physics),
 ``position`` (vehicle -> fleet, from <sysid> = sender), ``telemetry``
 (vehicle -> recorder), ``heartbeat`` (every process, from <sysid> = sender),
-and fleet-wide ``leader`` and ``fence``.
+``command`` (GCS -> the vehicle <sysid>) and ``command_ack`` (vehicle <sysid> ->
+GCS), and fleet-wide ``leader`` and ``fence``.
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ TELEMETRY = "telemetry"
 LEADER = "leader"
 FENCE = "fence"
 HEARTBEAT = "heartbeat"
+COMMAND = "command"
+COMMAND_ACK = "command_ack"
 
 
 def vehicle_key(fleet_id: str, sysid: int, stream: str) -> str:

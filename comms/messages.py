@@ -85,6 +85,27 @@ class ControllerTelemetry(NamedTuple):
     velocity_command_m_s: tuple[float, float]
 
 
+class VehicleCommand(NamedTuple):
+    """GCS -> one vehicle: a COMMAND_LONG (a MAV_CMD and its seven parameters)."""
+
+    target_sysid: int
+    command: int
+    params: tuple[float, ...]
+    source_sysid: int
+    time_s: float = 0.0
+
+
+class CommandAck(NamedTuple):
+    """Vehicle -> GCS: the COMMAND_ACK of a VehicleCommand (a MAV_RESULT)."""
+
+    sysid: int
+    command: int
+    result: int
+    target_sysid: int
+    time_s: float = 0.0
+
+
 Message = (
     UsvStateMsg | UavStateMsg | ActuatorCommand | PositionBroadcast | LeaderSetpoint | ObstacleSet | ControllerTelemetry
+    | VehicleCommand | CommandAck
 )

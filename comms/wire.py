@@ -25,7 +25,7 @@ from comms.mavlink_codec import (
     fence_items,
     frame_header,
 )
-from comms.messages import Message, ObstacleSet, UavStateMsg, UsvStateMsg
+from comms.messages import CommandAck, Message, ObstacleSet, UavStateMsg, UsvStateMsg, VehicleCommand
 
 PHYSICS_SYSID = 250
 GCS_SYSID = 255
@@ -63,6 +63,12 @@ class FleetWire:
             return self._encode_fence(message)
         if isinstance(message, HeartbeatMsg):
             return self.codec.heartbeat(message.mav_type, message.system_status, message.custom_mode)
+        if isinstance(message, VehicleCommand):
+            return self.codec.encode_mavlink(mavlink2.MAVLink_command_long_message(
+                message.target_sysid, COMPONENT_ID, message.command, 0, *message.params))
+        if isinstance(message, CommandAck):
+            return self.codec.encode_mavlink(mavlink2.MAVLink_command_ack_message(
+                message.command, message.result, 0, 0, message.target_sysid, 0))
         return self.codec.encode(message)
 
     def round_trip(self, message: Message) -> Message:
@@ -80,6 +86,8 @@ class FleetWire:
             raise CodecError(str(exc)) from None
         if stream == keys.FENCE:
             return self._decode_fence(payload)
+        if stream in (keys.COMMAND, keys.COMMAND_ACK):
+            return self._decode_command(payload)
         if stream == keys.HEARTBEAT:
             hb: Heartbeat = decode_heartbeat(payload)
             return HeartbeatMsg(hb.source_system, hb.mav_type, hb.system_status, hb.custom_mode)
@@ -90,6 +98,20 @@ class FleetWire:
                 raise CodecError(f"{key}: no vehicle with sysid {sender} in this fleet")
             return self.codec.decode(payload, sysid=sysid, state_type=state_type)
         return self.codec.decode(payload)
+
+    def _decode_command(self, payload: bytes) -> VehicleCommand | CommandAck:
+        header = frame_header(payload)
+        try:
+            msg = self._parser.decode(bytearray(payload))
+        except mavlink2.MAVError as exc:
+            raise CodecError(f"command frame: {exc}") from None
+        if msg.get_type() == "COMMAND_LONG":
+            return VehicleCommand(msg.target_system, msg.command, (msg.param1, msg.param2, msg.param3, msg.param4,
+                                                                  msg.param5, msg.param6, msg.param7),
+                                  header.source_system)
+        if msg.get_type() == "COMMAND_ACK":
+            return CommandAck(header.source_system, msg.command, msg.result, msg.target_system)
+        raise CodecError(f"{msg.get_type()} on a command stream")
 
     def _encode_fence(self, fence: ObstacleSet) -> bytes:
         items = fence_items(fence.centres_m, FENCE_RADIUS_M)

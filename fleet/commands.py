@@ -34,6 +34,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     clock.add_argument("--realtime", action="store_true", help="real-time clock")
     up.add_argument("--speed", type=_positive_float, default=1.0, help="real-time speed factor (default: %(default)s)")
     up.add_argument("--fleet-id", default=None, help="fleet id in the key expressions (default: a fresh one)")
+    up.add_argument("--listen", default="tcp/127.0.0.1:7447", metavar="ENDPOINT",
+                    help="where the fleet's Zenoh router listens, for gcs and other tools (default: %(default)s)")
     up.set_defaults(handler=cmd_up)
 
 
@@ -89,7 +91,10 @@ def cmd_up(args: argparse.Namespace) -> int:
     options = RunOptions(gains=args.gains, controller=args.controller, quantization=not args.no_quantization,
                          seed=args.seed, fleet_id=fleet_id)
     print(f"fleet {fleet_id}: starting physics, {len(scenario.vehicles)} vehicles and the GCS", file=sys.stderr)
-    result = run_distributed(args.scenario, options, args.duration, out, realtime=args.realtime, speed=args.speed)
+    print(f"fleet {fleet_id}: router on {args.listen}; e.g. gcs status {args.scenario} --fleet-id {fleet_id} "
+          f"--mode client --connect {args.listen}", file=sys.stderr)
+    result = run_distributed(args.scenario, options, args.duration, out, realtime=args.realtime, speed=args.speed,
+                             endpoint=args.listen)
     write_trajectory(out / "trajectory.npz", result.trajectory)
     write_json_atomic(out / "metrics.json", result.metrics)
     pictures = [] if args.no_figures else write_pictures(out, result.trajectory, scenario.report.first_figure_number)

@@ -82,18 +82,24 @@ def free_port() -> int:
 
 def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float | None = None,
                     out_dir: Path | None = None, realtime: bool = False, speed: float = 1.0,
-                    timeout_s: float = 600.0) -> RunResult:
-    """Run the scenario as a fleet of processes; return the same result as ``run_in_memory``."""
+                    timeout_s: float = 600.0, endpoint: str | None = None) -> RunResult:
+    """Run the scenario as a fleet of processes; return the same result as ``run_in_memory``.
+
+    The router listens on ``endpoint`` (default: a free loopback port), where
+    ``gcs`` and other tools can connect while the fleet runs."""
     scenario = load_scenario(scenario_path)
     duration_s = scenario.time.duration_s if duration_s is None else duration_s
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    endpoint = endpoint or f"tcp/127.0.0.1:{free_port()}"
     config = zenoh.Config()
     config.insert_json5("mode", '"router"')
     config.insert_json5("listen/endpoints", json.dumps([endpoint]))
     config.insert_json5("scouting/multicast/enabled", "false")
     kinds = {v.sysid: v.kind for v in scenario.vehicles}
     wire = FleetWire(RECORDER_SYSID, kinds)
-    session = zenoh.open(config)
+    try:
+        session = zenoh.open(config)
+    except zenoh.ZError as exc:
+        raise FleetError(f"cannot open the fleet's router on {endpoint}: {exc}") from None
     bus = ZenohBus(session, wire.encode, wire.decode)
     raw_bus = ZenohBus(session, bytes, lambda raw, key: raw)
     tlog = TlogWriter(out_dir / "fleet.tlog") if out_dir is not None else None

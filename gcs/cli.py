@@ -1,6 +1,12 @@
 """The ``gcs`` command line: drive a running fleet.
 
-    gcs mission start SCENARIO [--fleet-id ID] [network flags]
+    gcs mission start SCENARIO              stream the leader and the fence on sim time
+    gcs status SCENARIO [--once]            live table of the fleet
+    gcs arm|disarm|hold|resume SCENARIO [--vehicle NAME ...]
+
+Every sub-command takes the network flags (--mode, --connect, --listen,
+--config) and --fleet-id. Exit codes: 0 done, 1 a vehicle refused, 2 bad input,
+3 fleet unreachable or a vehicle did not answer.
 """
 
 from __future__ import annotations
@@ -11,23 +17,51 @@ import sys
 from comms.network import NetworkConfigError, NetworkOpenError, add_network_arguments
 from fleet.errors import FleetError
 
+ACTIONS = ("arm", "disarm", "hold", "resume")
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="gcs", description="Ground control for a running fleet.")
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", help="scenario file (TOML) of the running fleet")
+    p.add_argument("--fleet-id", default="demo", help="fleet id in the key expressions (default: %(default)s)")
+    add_network_arguments(p)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="gcs", description="Ground control for a running fleet.",
+                                     epilog="exit codes: 0 done, 1 refused, 2 bad input, 3 unreachable")
     groups = parser.add_subparsers(dest="group", required=True)
     mission = groups.add_parser("mission", help="the leader trajectory").add_subparsers(dest="action", required=True)
-    start = mission.add_parser("start", help="stream the scenario's leader and fence on sim time")
-    start.add_argument("scenario", help="scenario file (TOML)")
-    start.add_argument("--fleet-id", default="demo", help="fleet id in the key expressions (default: %(default)s)")
-    add_network_arguments(start)
-    args = parser.parse_args(argv)
-    try:
-        from gcs.mission import start as start_mission
+    _common(mission.add_parser("start", help="stream the scenario's leader and fence on sim time"))
+    status = groups.add_parser("status", help="live table of the fleet")
+    _common(status)
+    status.add_argument("--once", action="store_true", help="listen for --seconds, print one table, exit")
+    status.add_argument("--seconds", type=float, default=2.0, help="with --once: how long to listen (default: 2)")
+    for action in ACTIONS:
+        p = groups.add_parser(action, help=f"{action} vehicles (COMMAND_LONG, answered by COMMAND_ACK)")
+        _common(p)
+        p.add_argument("--vehicle", action="append", metavar="NAME", help="a vehicle (repeatable; default: all)")
+        p.add_argument("--timeout", type=float, default=1.0, help="seconds to wait for each ACK (default: 1)")
+        p.add_argument("--retries", type=int, default=3, help="sends before giving up (default: 3)")
+    return parser
 
-        return start_mission(args)
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.group == "mission":
+            from gcs.mission import start
+            return start(args)
+        if args.group == "status":
+            from gcs.status import run as status
+            return status(args)
+        from gcs.commands import run as command
+        args.action = args.group
+        return command(args)
     except (FleetError, NetworkConfigError, NetworkOpenError) as exc:
         print(f"gcs: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        return 130
 
 
 if __name__ == "__main__":

@@ -85,3 +85,28 @@ def test_a_silent_neighbour_leaves_the_consensus_but_not_the_collision_field(sce
     g.refresh(1.5)
     assert g.fresh == {4} and g.lost_neighbours == [3]
     assert g.positions[3] == (0.0, 0.0)  # held where last heard, still avoided
+
+
+def test_vehicle_answers_mode_and_arm_commands_with_an_ack(scenario):
+    """DO_SET_MODE to HOLD and back, ARM_DISARM, and an unsupported command are each acknowledged;
+    a disarmed vehicle sends zero actuator commands."""
+    from comms.messages import ActuatorCommand, CommandAck, VehicleCommand
+    from comms.modes import Mode
+
+    node = build_vehicle(scenario, "usv4", "test", "default", "proposed", True)
+
+    def ack(command, params):
+        out = node.step([VehicleCommand(5, command, params, 255), _usv_state(5, 0.0)])
+        acks = [m for _, m in out if isinstance(m, CommandAck)]
+        assert len(acks) == 1 and acks[0].target_sysid == 255 and acks[0].command == command
+        return acks[0].result, [m for _, m in out if isinstance(m, ActuatorCommand)]
+
+    assert ack(176, (1.0, float(Mode.HOLD), 0, 0, 0, 0, 0))[0] == 0 and node.mode == Mode.HOLD
+    assert ack(176, (1.0, 9.0, 0, 0, 0, 0, 0))[0] == 2 and node.mode == Mode.HOLD  # no mode 9: denied
+    assert ack(176, (1.0, float(Mode.FORMATION), 0, 0, 0, 0, 0))[0] == 0 and node.mode == Mode.FORMATION
+    result, commands = ack(400, (0.0, 0, 0, 0, 0, 0, 0))
+    assert result == 0 and not node.armed and commands[0].values == (0.0, 0.0)
+    assert ack(400, (1.0, 0, 0, 0, 0, 0, 0))[0] == 0 and node.armed
+    assert ack(31000, (0.0,) * 7)[0] == 3  # unsupported
+    other = node.step([VehicleCommand(2, 176, (1.0, 2.0, 0, 0, 0, 0, 0), 255)])
+    assert other == [] and node.mode == Mode.FORMATION  # addressed to another vehicle: ignored

@@ -66,13 +66,13 @@ class LockstepInbox:
         k = tick_of(time_s, self.period_s)
         out, keep = [], []
         for m in self.held:
-            mk = tick_of(m.time_s, self.period_s)
             if isinstance(m, self.state_type):
+                mk = tick_of(m.time_s, self.period_s)
                 (out if mk == k else keep if mk > k else []).append(m)
             elif isinstance(m, PositionBroadcast):
-                (out if mk < k else keep).append(m)
+                (out if tick_of(m.time_s, self.period_s) < k else keep).append(m)
             elif isinstance(m, LeaderSetpoint):
-                (out if mk <= k else keep).append(m)
+                (out if tick_of(m.time_s, self.period_s) <= k else keep).append(m)
             else:
                 out.append(m)
         self.held = keep

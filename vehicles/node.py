@@ -8,16 +8,25 @@ message; with none, it only files what it heard.
 from __future__ import annotations
 
 import math
-from enum import IntEnum
 
 from comms import keys
 from comms.messages import (
     ActuatorCommand,
+    CommandAck,
     ControllerTelemetry,
     LeaderSetpoint,
     Message,
     ObstacleSet,
     PositionBroadcast,
+    VehicleCommand,
+)
+from comms.modes import (
+    MAV_CMD_COMPONENT_ARM_DISARM,
+    MAV_CMD_DO_SET_MODE,
+    MAV_RESULT_ACCEPTED,
+    MAV_RESULT_DENIED,
+    MAV_RESULT_UNSUPPORTED,
+    Mode,
 )
 from comms.quantizer import quantize, quantize_all
 from comms.schedule import every_ticks, is_due, tick_of
@@ -27,17 +36,11 @@ from vehicles.rbf import RbfFeatures
 from vehicles.velocity_loop import VelocityLoop
 
 
-class Mode(IntEnum):
-    """Flight modes, sent as HEARTBEAT custom_mode."""
-
-    STANDBY = 0
-    FORMATION = 1
-    HOLD = 2
-
-
 class VehicleNode:
     """Modes: FORMATION follows the guidance law; HOLD keeps the controlled point
-    where it was when the hold began. A vehicle holds on its own (a failsafe,
+    where it was when the hold began; STANDBY (or disarmed) sends zero actuator
+    commands. MAV_CMD_DO_SET_MODE (custom mode = :class:`Mode`) and
+    MAV_CMD_COMPONENT_ARM_DISARM are answered with COMMAND_ACK. A vehicle holds on its own (a failsafe,
     ``failsafe`` says why) when the leader it is pinned to has sent nothing for
     ``leader_timeout_s``, or when every link it had (leader and neighbours) is
     gone; it rejoins the formation when they return."""
@@ -54,6 +57,7 @@ class VehicleNode:
                                           setup.command_filter_time_constant_s)
         self.leader: LeaderSetpoint | None = None
         self.mode = Mode.FORMATION
+        self.armed = True
         self.failsafe: str | None = None
         self.hold_point: tuple[float, float] | None = None
         self.last_time_s: float | None = None
@@ -61,6 +65,7 @@ class VehicleNode:
         self.actuator_key = keys.vehicle_key(fleet_id, sysid, keys.ACTUATOR)
         self.position_key = keys.vehicle_key(fleet_id, sysid, keys.POSITION)
         self.telemetry_key = keys.vehicle_key(fleet_id, sysid, keys.TELEMETRY)
+        self.ack_key = keys.vehicle_key(fleet_id, sysid, keys.COMMAND_ACK)
 
     def warm_up(self) -> None:
         """Load the compiled kernels (from numba's cache) on scratch copies, before the first state."""
@@ -76,10 +81,12 @@ class VehicleNode:
             keys.every_vehicle(fleet_id, keys.POSITION),
             keys.fleet_key(fleet_id, keys.LEADER),
             keys.fleet_key(fleet_id, keys.FENCE),
+            keys.vehicle_key(fleet_id, self.sysid, keys.COMMAND),
         ]
 
     def step(self, inbox: list[Message]) -> list[tuple[str, Message]]:
         state = None
+        acks: list[tuple[str, Message]] = []
         for msg in inbox:
             if isinstance(msg, PositionBroadcast):
                 self.guidance.heard(msg.sysid, msg.time_s, msg.x_m, msg.y_m, msg.vx_m_s, msg.vy_m_s)
@@ -89,14 +96,18 @@ class VehicleNode:
                 self.leader = msg
             elif isinstance(msg, ObstacleSet):
                 self.guidance.obstacles = list(msg.centres_m)
+            elif isinstance(msg, VehicleCommand) and msg.target_sysid == self.sysid:
+                acks.append((self.ack_key, CommandAck(self.sysid, msg.command, self._execute(msg), msg.source_sysid)))
         if state is None:
-            return []
+            return acks
         t = state.time_s
         dt = self.setup.control_period_s if self.last_time_s is None else t - self.last_time_s
         self.last_time_s = t
         raw, velocity_command, position, velocity = self.control(state, dt)
+        if not self.armed or self.mode == Mode.STANDBY:
+            raw = tuple(0.0 for _ in raw)
         quantized = quantize_all(raw, self.setup.actuator_steps)
-        out: list[tuple[str, Message]] = [
+        out: list[tuple[str, Message]] = [*acks,
             (self.actuator_key, ActuatorCommand(self.sysid, t, quantized)),
             (self.telemetry_key, ControllerTelemetry(self.sysid, t, raw, quantized, velocity_command)),
         ]
@@ -108,6 +119,23 @@ class VehicleNode:
                 quantize(velocity[0], vstep), quantize(velocity[1], vstep),
             )))
         return out
+
+    def _execute(self, command: VehicleCommand) -> int:
+        """Carry out a COMMAND_LONG; returns its MAV_RESULT."""
+        if command.command == MAV_CMD_DO_SET_MODE:
+            try:
+                mode = Mode(int(command.params[1]))
+            except ValueError:
+                return MAV_RESULT_DENIED
+            self.mode = mode
+            return MAV_RESULT_ACCEPTED
+        if command.command == MAV_CMD_COMPONENT_ARM_DISARM:
+            arm = command.params[0] == 1.0
+            if arm and not self.armed:
+                self.velocity_loop.reset()
+            self.armed = arm
+            return MAV_RESULT_ACCEPTED
+        return MAV_RESULT_UNSUPPORTED
 
     def velocity_command(self, time_s: float, p: tuple[float, float], v: tuple[float, float],
                          dt_s: float) -> tuple[float, float] | None:

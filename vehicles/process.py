@@ -25,7 +25,7 @@ from fleet.errors import FleetError
 from fleet.scenario import GAIN_SET_NAMES, load_scenario
 from vehicles.build import build_vehicle
 from vehicles.lockstep import LockstepInbox
-from vehicles.node import Mode
+from comms.modes import Mode
 from vehicles.velocity_loop import CONTROLLERS
 
 MAV_TYPES = {"uav": mavlink2.MAV_TYPE_QUADROTOR, "usv": mavlink2.MAV_TYPE_SURFACE_BOAT}

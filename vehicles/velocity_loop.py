@@ -12,14 +12,20 @@ CONTROLLERS = ("proposed", "baseline")
 class VelocityLoop:
     def __init__(self, controller: str, gains: SlidingModeGains, features: RbfFeatures,
                  filter_time_constant_s: float) -> None:
+        self._make = (controller, gains, features)
+        self.reset()
+        self.filter = CommandFilter(filter_time_constant_s)
+        self.reference: tuple[float, float] = (0.0, 0.0)
+
+    def reset(self) -> None:
+        """Start the axes afresh (integrals, adaptive estimates), as after re-arming."""
+        controller, gains, features = self._make
         if controller == "proposed":
             self.axes = (AdaptiveQuantizedSlidingMode(gains, features), AdaptiveQuantizedSlidingMode(gains, features))
         elif controller == "baseline":
             self.axes = (BaselineSlidingMode(gains), BaselineSlidingMode(gains))
         else:
             raise ValueError(f"unknown controller {controller!r}; expected one of {', '.join(CONTROLLERS)}")
-        self.filter = CommandFilter(filter_time_constant_s)
-        self.reference: tuple[float, float] = (0.0, 0.0)
 
     def step(self, velocity: tuple[float, float], command: tuple[float, float], input_gain: float,
              dt_s: float) -> tuple[float, float]:

@@ -1,0 +1,75 @@
+"""``gcs arm|disarm|hold|resume``: COMMAND_LONG to vehicles, waiting for each COMMAND_ACK."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from comms import keys
+from comms.messages import CommandAck, VehicleCommand
+from comms.runtime import ProcessBus
+from fleet.errors import FleetError
+from fleet.scenario import Scenario, load_scenario
+from comms.modes import MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE, Mode
+
+GCS_CLI_SYSID = 253
+RESULTS = {0: "accepted", 1: "temporarily rejected", 2: "denied", 3: "unsupported", 4: "failed"}
+EXIT_REJECTED = 1
+EXIT_UNREACHABLE = 3
+
+ACTIONS = {
+    "arm": (MAV_CMD_COMPONENT_ARM_DISARM, (1.0, 0, 0, 0, 0, 0, 0)),
+    "disarm": (MAV_CMD_COMPONENT_ARM_DISARM, (0.0, 0, 0, 0, 0, 0, 0)),
+    "hold": (MAV_CMD_DO_SET_MODE, (float(mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(Mode.HOLD), 0, 0, 0, 0, 0)),
+    "resume": (MAV_CMD_DO_SET_MODE,
+               (float(mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(Mode.FORMATION), 0, 0, 0, 0, 0)),
+}
+
+
+def targets(scenario: Scenario, names: list[str] | None) -> list[tuple[str, int]]:
+    """(name, sysid) of the named vehicles, or of every vehicle; FleetError for an unknown name."""
+    known = {v.name: v.sysid for v in scenario.vehicles}
+    if not names:
+        return list(known.items())
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise FleetError(f"unknown vehicle {', '.join(unknown)}; the fleet has {', '.join(known)}")
+    return [(n, known[n]) for n in names]
+
+
+def run(args: argparse.Namespace) -> int:
+    scenario = load_scenario(args.scenario)
+    chosen = targets(scenario, args.vehicle)
+    command, params = ACTIONS[args.action]
+    kinds = {v.sysid: v.kind for v in scenario.vehicles}
+    results: dict[str, int | None] = {}
+    with ProcessBus(args, args.fleet_id, GCS_CLI_SYSID, kinds, mavlink2.MAV_TYPE_GCS) as proc:
+        acks = proc.bus.subscribe(keys.every_vehicle(args.fleet_id, keys.COMMAND_ACK))
+        for name, sysid in chosen:
+            key = keys.vehicle_key(args.fleet_id, sysid, keys.COMMAND)
+            results[name] = None
+            if not proc.bus.wait_for_subscribers(key, args.timeout):
+                continue
+            for _ in range(args.retries):
+                proc.bus.publish(key, VehicleCommand(sysid, command, params, GCS_CLI_SYSID))
+                if acks.wait(lambda pending, s=sysid: _acked(pending, s, command), args.timeout):
+                    results[name] = next(m.result for m in acks.drain() if _matches(m, sysid, command))
+                    break
+    for name, result in results.items():
+        print(f"{name:>8}: {args.action} {'no answer' if result is None else RESULTS.get(result, result)}")
+    if all(r is None for r in results.values()):
+        print(f"gcs: error: no vehicle of fleet {args.fleet_id!r} answered", file=sys.stderr)
+        return EXIT_UNREACHABLE
+    if any(r is None for r in results.values()):
+        return EXIT_UNREACHABLE
+    return 0 if all(r == 0 for r in results.values()) else EXIT_REJECTED
+
+
+def _matches(m: object, sysid: int, command: int) -> bool:
+    return isinstance(m, CommandAck) and m.sysid == sysid and m.command == command and m.target_sysid == GCS_CLI_SYSID
+
+
+def _acked(pending, sysid: int, command: int) -> bool:
+    return any(_matches(m, sysid, command) for m in pending)

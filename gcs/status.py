@@ -1,0 +1,113 @@
+"""``gcs status``: a live table of the fleet, from HEARTBEATs and position broadcasts.
+
+Per vehicle: MAV_TYPE, mode, MAV_STATE, position, formation error against the
+scenario's leader at the broadcast's sim time, how long ago it was last heard,
+and the link loss of its broadcasts (from their MAVLink sequence numbers).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from comms import keys
+from comms.loss import SequenceTracker
+from comms.mavlink_codec import frame_header
+from comms.messages import PositionBroadcast
+from comms.modes import Mode
+from comms.runtime import ProcessBus
+from comms.wire import HeartbeatMsg
+from comms.zenoh_bus import ZenohBus
+from fleet.scenario import load_scenario
+from gcs.build import leader_trajectory
+
+GCS_STATUS_SYSID = 252
+EXIT_UNREACHABLE = 3
+STATES = {3: "standby", 4: "active", 5: "failsafe"}
+TYPES = {mavlink2.MAV_TYPE_QUADROTOR: "quadrotor", mavlink2.MAV_TYPE_SURFACE_BOAT: "boat"}
+
+
+@dataclass
+class Row:
+    name: str
+    sysid: int
+    offset_m: tuple[float, float]
+    mav_type: int | None = None
+    mode: int | None = None
+    state: int | None = None
+    position: PositionBroadcast | None = None
+    error_m: float = math.nan
+    heard_wall_s: float | None = None
+
+
+@dataclass
+class FleetTable:
+    rows: dict[int, Row]
+    loss: SequenceTracker = field(default_factory=SequenceTracker)
+
+    def heartbeat(self, hb: HeartbeatMsg, now_s: float) -> None:
+        row = self.rows.get(hb.sysid)
+        if row is not None:
+            row.mav_type, row.mode, row.state, row.heard_wall_s = hb.mav_type, hb.custom_mode, hb.system_status, now_s
+
+    def position(self, msg: PositionBroadcast, leader_xy: tuple[float, float], now_s: float) -> None:
+        row = self.rows.get(msg.sysid)
+        if row is not None:
+            row.position, row.heard_wall_s = msg, now_s
+            row.error_m = math.hypot(msg.x_m - row.offset_m[0] - leader_xy[0], msg.y_m - row.offset_m[1] - leader_xy[1])
+
+    def render(self, now_s: float) -> str:
+        lines = [f"{'vehicle':>8} {'sysid':>5} {'type':>9} {'mode':>9} {'state':>8} {'x [m]':>8} {'y [m]':>8} "
+                 f"{'error [m]':>9} {'heard':>7} {'loss':>6}"]
+        for row in self.rows.values():
+            counts = self.loss.sources.get((row.sysid, mavlink2.MAV_COMP_ID_AUTOPILOT1))
+            p = row.position
+            mode = Mode(row.mode).name.lower() if row.mode in {m.value for m in Mode} else "-"
+            x, y = (f"{p.x_m:8.2f}", f"{p.y_m:8.2f}") if p else ("-", "-")
+            heard = f"{now_s - row.heard_wall_s:6.1f}s" if row.heard_wall_s is not None else "never"
+            loss = f"{100 * counts.loss_ratio:5.1f}%" if counts else "-"
+            lines.append(f"{row.name:>8} {row.sysid:>5} {TYPES.get(row.mav_type, '-'):>9} {mode:>9} "
+                         f"{STATES.get(row.state, '-'):>8} {x:>8} {y:>8} {row.error_m:9.2f} {heard:>7} {loss:>6}")
+        return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    scenario = load_scenario(args.scenario)
+    leader = leader_trajectory(scenario)
+    table = FleetTable({v.sysid: Row(v.name, v.sysid, tuple(v.formation_offset_m)) for v in scenario.vehicles})
+    kinds = {v.sysid: v.kind for v in scenario.vehicles}
+    with ProcessBus(args, args.fleet_id, GCS_STATUS_SYSID, kinds, mavlink2.MAV_TYPE_GCS) as proc:
+        heartbeats = proc.bus.subscribe(keys.every_vehicle(args.fleet_id, keys.HEARTBEAT))
+        framed = ZenohBus(proc.session, bytes, lambda raw, key: (frame_header(raw), proc.wire.decode(raw, key)))
+        positions = framed.subscribe(keys.every_vehicle(args.fleet_id, keys.POSITION))
+        started = next_draw = time.monotonic()
+        live = not args.once
+        try:
+            while not proc.stopping.is_set():
+                now = time.monotonic()
+                if args.once and now - started >= args.seconds:
+                    break
+                positions.wait(lambda pending: len(pending) > 0, 0.2)
+                now = time.monotonic()
+                for hb in heartbeats.drain():
+                    if isinstance(hb, HeartbeatMsg):
+                        table.heartbeat(hb, now)
+                for header, msg in positions.drain():
+                    table.loss.add(header.source_system, header.source_component, header.sequence)
+                    table.position(msg, leader.sample(msg.time_s).position_m, now)
+                if live and now >= next_draw:
+                    next_draw = now + 1.0
+                    prefix = "\x1b[H\x1b[2J" if sys.stdout.isatty() else ""
+                    print(prefix + table.render(now), flush=True)
+        finally:
+            framed.close()
+    print(table.render(time.monotonic()))
+    if all(r.heard_wall_s is None for r in table.rows.values()):
+        print(f"gcs: error: nothing heard from fleet {args.fleet_id!r}", file=sys.stderr)
+        return EXIT_UNREACHABLE
+    return 0
