@@ -29,7 +29,7 @@ def fleet_processes(scenario_path: Path | str, scenario: Scenario, options: RunO
                                                      str(options.seed), "--speed", repr(speed), *clock, *net))]
     for v in scenario.vehicles:
         argv = ("vehicles", path, "--vehicle", v.name, "--gains", options.gains, "--controller", options.controller,
-                *clock, *net)
+                "--speed", repr(speed), *clock, *net)
         if not options.quantization:
             argv += ("--no-quantization",)
         processes.append(FleetProcess(v.name, v.kind, argv))

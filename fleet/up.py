@@ -160,8 +160,19 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
     metrics.update(transport="zenoh", clock="realtime" if realtime else "lockstep",
                    lockstep_deadline_misses=physics_counters["lockstep_deadline_misses"],
                    launcher_wall_time_s=wall_s, physics_transport=physics_counters["transport"],
-                   tlog_frames=tlog.frames if tlog is not None else None)
+                   tlog_frames=tlog.frames if tlog is not None else None,
+                   vehicles=_vehicle_reports(children[1:-1]))
     return RunResult(traj, metrics)
+
+
+def _vehicle_reports(children: list[Child]) -> dict[str, dict]:
+    """Each vehicle process's closing JSON line (lockstep misses, control timing)."""
+    reports = {}
+    for c in children:
+        lines = [line for line in c.stdout.strip().splitlines() if line.startswith("{")]
+        if lines:
+            reports[c.name] = json.loads(lines[-1])
+    return reports
 
 
 def _log_frames(tlog: TlogWriter | None, payloads: list[bytes]) -> None:

@@ -11,6 +11,7 @@ of the previous tick, the leader setpoint when one is due, the fence.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 
@@ -45,6 +46,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     clock = p.add_mutually_exclusive_group()
     clock.add_argument("--lockstep", action="store_true", default=True, help="wait for each tick's inputs (default)")
     clock.add_argument("--realtime", action="store_true", help="compute on each state with what has arrived")
+    p.add_argument("--speed", type=float, default=1.0, help="real time: the clock's speed factor (default: 1)")
     p.add_argument("--deadline-ms", type=float, default=500.0,
                    help="lockstep: wall time to wait for a tick's inputs (default: %(default)s)")
     add_network_arguments(p)
@@ -76,6 +78,7 @@ def run(args: argparse.Namespace) -> int:
     )
     node.warm_up()
     misses = 0
+    timing = ControlTiming(period, args.speed if args.realtime else None)
     with ProcessBus(args, args.fleet_id, me.sysid, kinds, MAV_TYPES[me.kind]) as proc:
         subs = {keys.parse_key(k)[2]: proc.bus.subscribe(k) for k in node.subscriptions(args.fleet_id)}
         state_sub = subs[keys.STATE]
@@ -91,12 +94,46 @@ def run(args: argparse.Namespace) -> int:
                 continue
             if not args.realtime and not _wait_complete(inbox, subs, t, args.deadline_ms / 1000.0):
                 misses += 1
+            timing.record(t, time.perf_counter())
             for key, msg in node.step(inbox.take(t)):
                 proc.bus.publish(key, msg)
             proc.custom_mode = int(Mode.HOLD if node.failsafe else node.mode)
             proc.system_status = MAV_STATE_CRITICAL if node.failsafe else MAV_STATE_ACTIVE
-    print(f"{name}: stopped; lockstep input misses {misses}", file=sys.stderr)
+    print(json.dumps({"vehicle": name, "lockstep_input_misses": misses, **timing.summary()}), flush=True)
     return 0
+
+
+class ControlTiming:
+    """Wall-clock periods between control steps, and states the vehicle never saw."""
+
+    def __init__(self, control_period_s: float, speed: float | None) -> None:
+        self.period_s = control_period_s
+        self.expected_wall_s = control_period_s / speed if speed else None
+        self.periods: list[float] = []
+        self.skipped = 0
+        self.steps = 0
+        self._last: tuple[float, float] | None = None
+
+    def record(self, sim_time_s: float, wall_s: float) -> None:
+        self.steps += 1
+        if self._last is not None:
+            ticks = round((sim_time_s - self._last[0]) / self.period_s)
+            self.skipped += max(0, ticks - 1)
+            if ticks == 1:
+                self.periods.append(wall_s - self._last[1])
+        self._last = (sim_time_s, wall_s)
+
+    def summary(self) -> dict:
+        out = {"control_steps": self.steps, "missed_state_updates": self.skipped}
+        if self.periods:
+            p = sorted(self.periods)
+            out["period_p50_ms"] = 1e3 * p[len(p) // 2]
+            out["period_p99_ms"] = 1e3 * p[min(len(p) - 1, int(0.99 * len(p)))]
+            if self.expected_wall_s:
+                jitter = sorted(abs(x - self.expected_wall_s) for x in p)
+                out["jitter_p50_ms"] = 1e3 * jitter[len(jitter) // 2]
+                out["jitter_p99_ms"] = 1e3 * jitter[min(len(jitter) - 1, int(0.99 * len(jitter)))]
+        return out
 
 
 def _wait_complete(inbox: LockstepInbox, subs: dict[str, ZenohSubscription], t: float, timeout_s: float) -> bool:
