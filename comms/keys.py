@@ -7,7 +7,9 @@ Streams: ``state`` (physics -> vehicle), ``actuator`` (vehicle -> physics),
 ``position`` (vehicle -> fleet, from <sysid> = sender), ``telemetry``
 (vehicle -> recorder), ``heartbeat`` (every process, from <sysid> = sender),
 ``command`` (GCS -> the vehicle <sysid>) and ``command_ack`` (vehicle <sysid> ->
-GCS), and fleet-wide ``leader`` and ``fence``.
+GCS), ``mission`` (GCS -> the vehicle <sysid>: the fence mission protocol) and
+``mission_reply`` (its answers), and fleet-wide ``leader`` and ``fence`` (the
+GCS's fence snapshot at the start of a mission).
 """
 
 from __future__ import annotations
@@ -21,6 +23,8 @@ FENCE = "fence"
 HEARTBEAT = "heartbeat"
 COMMAND = "command"
 COMMAND_ACK = "command_ack"
+MISSION = "mission"
+MISSION_REPLY = "mission_reply"
 
 
 def vehicle_key(fleet_id: str, sysid: int, stream: str) -> str:

@@ -63,6 +63,8 @@ class FleetWire:
             return self._encode_fence(message)
         if isinstance(message, HeartbeatMsg):
             return self.codec.heartbeat(message.mav_type, message.system_status, message.custom_mode)
+        if isinstance(message, mavlink2.MAVLink_message):
+            return self.codec.encode_mavlink(message)
         if isinstance(message, VehicleCommand):
             return self.codec.encode_mavlink(mavlink2.MAVLink_command_long_message(
                 message.target_sysid, COMPONENT_ID, message.command, 0, *message.params))
@@ -86,6 +88,12 @@ class FleetWire:
             raise CodecError(str(exc)) from None
         if stream == keys.FENCE:
             return self._decode_fence(payload)
+        if stream in (keys.MISSION, keys.MISSION_REPLY):
+            frame_header(payload)
+            try:
+                return self._parser.decode(bytearray(payload))
+            except mavlink2.MAVError as exc:
+                raise CodecError(f"mission frame: {exc}") from None
         if stream in (keys.COMMAND, keys.COMMAND_ACK):
             return self._decode_command(payload)
         if stream == keys.HEARTBEAT:

@@ -25,9 +25,13 @@ def safety_figures(traj: dict[str, np.ndarray], collision_lower_m: float, obstac
         min_sep = min(min_sep, float(d.min()))
         collisions += violations(d, collision_lower_m)
     min_clear = np.inf
-    for centre in traj["obstacles_xy_m"]:
+    since = traj.get("obstacles_since_s", np.zeros(len(traj["obstacles_xy_m"])))
+    for centre, since_s in zip(traj["obstacles_xy_m"], since):
+        present = traj["t_s"] >= since_s
+        if not present.any():
+            continue
         for i in usv:
-            d = np.linalg.norm(pos[:, i] - centre[None, :], axis=1)
+            d = np.linalg.norm(pos[present, i] - centre[None, :], axis=1)
             min_clear = min(min_clear, float(d.min()))
             collisions += violations(d, obstacle_lower_m)
     return {

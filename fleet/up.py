@@ -21,6 +21,7 @@ from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import zenoh
 
 from comms import keys
@@ -110,6 +111,8 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
     try:
         feeds = [bus.subscribe(keys.every_vehicle(options.fleet_id, keys.STATE)),
                  bus.subscribe(keys.every_vehicle(options.fleet_id, keys.TELEMETRY))]
+        fences = bus.subscribe(keys.every_vehicle(options.fleet_id, keys.FENCE))
+        obstacle_since: dict[tuple[float, float], float] = {tuple(o.position_m): 0.0 for o in scenario.obstacles}
         raw = raw_bus.subscribe(f"fleet/{options.fleet_id}/**")
         recorder = Recorder(
             [RecordedVehicle(v.name, v.kind, v.sysid, tuple(v.formation_offset_m)) for v in scenario.vehicles],
@@ -129,6 +132,9 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
             for tick, msgs in collator.ready():
                 recorder.sample(tick * scenario.time.control_period_s, msgs)
             _log_frames(tlog, raw.drain())
+            for fence in fences.drain():
+                for centre in fence.centres_m:
+                    obstacle_since.setdefault(tuple(centre), collator.next_tick * scenario.time.control_period_s)
             now = time.monotonic()
             if grace_deadline is None and any(c.process.poll() is not None for c in children):
                 grace_deadline = now + GRACE_S  # a child has ended: what is in flight may still arrive
@@ -156,6 +162,8 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
     physics_counters = json.loads(children[0].stdout.strip().splitlines()[-1])
     traj = recorder.arrays()
     traj.update(scenario_constants(scenario))
+    traj["obstacles_xy_m"] = np.array(list(obstacle_since), dtype=float).reshape(-1, 2)
+    traj["obstacles_since_s"] = np.array(list(obstacle_since.values()), dtype=float)
     metrics = run_metrics(scenario, options, traj, physics_counters["wall_time_s"])
     metrics.update(transport="zenoh", clock="realtime" if realtime else "lockstep",
                    lockstep_deadline_misses=physics_counters["lockstep_deadline_misses"],

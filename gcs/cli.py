@@ -3,6 +3,7 @@
     gcs mission start SCENARIO              stream the leader and the fence on sim time
     gcs status SCENARIO [--once]            live table of the fleet
     gcs arm|disarm|hold|resume SCENARIO [--vehicle NAME ...]
+    gcs obstacle add SCENARIO X Y | remove SCENARIO INDEX | list SCENARIO | clear SCENARIO
 
 Every sub-command takes the network flags (--mode, --connect, --listen,
 --config) and --fleet-id. Exit codes: 0 done, 1 a vehicle refused, 2 bad input,
@@ -16,6 +17,7 @@ import sys
 
 from comms.network import NetworkConfigError, NetworkOpenError, add_network_arguments
 from fleet.errors import FleetError
+from gcs.obstacles import finite
 
 ACTIONS = ("arm", "disarm", "hold", "resume")
 
@@ -36,6 +38,20 @@ def build_parser() -> argparse.ArgumentParser:
     _common(status)
     status.add_argument("--once", action="store_true", help="listen for --seconds, print one table, exit")
     status.add_argument("--seconds", type=float, default=2.0, help="with --once: how long to listen (default: 2)")
+    obstacle = groups.add_parser("obstacle", help="buoys, with the fence mission protocol")
+    ops = obstacle.add_subparsers(dest="op", required=True)
+    helps = {"add": "add a buoy at (X, Y) m in the scenario frame, on every vehicle",
+             "remove": "remove buoy INDEX (as gcs obstacle list numbers them)",
+             "list": "the fence of one vehicle (the first USV unless --vehicle)", "clear": "remove every buoy"}
+    for op, text in helps.items():
+        p = ops.add_parser(op, help=text)
+        _common(p)
+        p.add_argument("--vehicle", action="append", metavar="NAME", help="a vehicle (repeatable; default: all)")
+        p.add_argument("--timeout", type=float, default=1.5, help="mission protocol timeout in s (default: 1.5)")
+        p.add_argument("--deadline", type=float, default=20.0, help="seconds for the whole transfer (default: 20)")
+    ops.choices["add"].add_argument("x", type=finite, help="x (east) in m")
+    ops.choices["add"].add_argument("y", type=finite, help="y (north) in m")
+    ops.choices["remove"].add_argument("index", type=int)
     for action in ACTIONS:
         p = groups.add_parser(action, help=f"{action} vehicles (COMMAND_LONG, answered by COMMAND_ACK)")
         _common(p)
@@ -51,6 +67,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.group == "mission":
             from gcs.mission import start
             return start(args)
+        if args.group == "obstacle":
+            from gcs.obstacles import run as obstacles
+            return obstacles(args)
         if args.group == "status":
             from gcs.status import run as status
             return status(args)

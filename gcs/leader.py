@@ -34,7 +34,8 @@ class LeaderTrajectory:
 
 
 class GroundControl:
-    """Streams the leader setpoint at its rate, and the fence (obstacles in force) with it."""
+    """Streams the leader setpoint at its rate; announces the scenario's fence on the
+    first tick (later changes go to each vehicle with the fence mission protocol)."""
 
     def __init__(self, trajectory: LeaderTrajectory, rate_hz: float, obstacles: list[tuple[float, float]],
                  fleet_id: str, control_period_s: float) -> None:
@@ -46,10 +47,11 @@ class GroundControl:
         self.fence_key = keys.fleet_key(fleet_id, keys.FENCE)
 
     def step(self, time_s: float) -> list[tuple[str, Message]]:
-        """What is due at ``time_s``: on every leader tick the setpoint and the fence."""
-        if not is_due(tick_of(time_s, self.control_period_s), self.every):
-            return []
-        return [
-            (self.fence_key, ObstacleSet(time_s, tuple(self.obstacles))),
-            (self.leader_key, self.trajectory.sample(time_s)),
-        ]
+        """What is due at ``time_s``: the fence on tick 0, the setpoint on every leader tick."""
+        tick = tick_of(time_s, self.control_period_s)
+        out: list[tuple[str, Message]] = []
+        if tick == 0:
+            out.append((self.fence_key, ObstacleSet(time_s, tuple(self.obstacles))))
+        if is_due(tick, self.every):
+            out.append((self.leader_key, self.trajectory.sample(time_s)))
+        return out

@@ -19,9 +19,10 @@ CASE1 = "scenarios/case1.toml"
 pytestmark = pytest.mark.slow
 
 
-def _gcs(*args: str, endpoint: str, fleet_id: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "gcs", *args, CASE1, "--fleet-id", fleet_id, "--mode", "client",
-                           "--connect", endpoint], cwd=ROOT, capture_output=True, text=True, timeout=60)
+def _gcs(*args: str, endpoint: str, fleet_id: str, extra: list[str] | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "gcs", *args, CASE1, *(extra or []), "--fleet-id", fleet_id,
+                           "--mode", "client", "--connect", endpoint], cwd=ROOT, capture_output=True, text=True,
+                          timeout=60)
 
 
 @pytest.fixture(scope="module")
@@ -73,3 +74,4 @@ def test_unknown_vehicle_and_unreachable_fleet_give_clear_errors(fleet):
     assert bad.returncode == 2 and "unknown vehicle usv9" in bad.stderr and "Traceback" not in bad.stderr
     gone = _gcs("arm", "--timeout", "0.3", "--retries", "1", endpoint=endpoint, fleet_id="nobody-here")
     assert gone.returncode == 3 and "answered" in gone.stderr
+

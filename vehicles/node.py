@@ -95,7 +95,7 @@ class VehicleNode:
             elif isinstance(msg, LeaderSetpoint):
                 self.leader = msg
             elif isinstance(msg, ObstacleSet):
-                self.guidance.obstacles = list(msg.centres_m)
+                self.set_obstacles(msg.centres_m)
             elif isinstance(msg, VehicleCommand) and msg.target_sysid == self.sysid:
                 acks.append((self.ack_key, CommandAck(self.sysid, msg.command, self._execute(msg), msg.source_sysid)))
         if state is None:
@@ -119,6 +119,10 @@ class VehicleNode:
                 quantize(velocity[0], vstep), quantize(velocity[1], vstep),
             )))
         return out
+
+    def set_obstacles(self, centres_m) -> None:
+        """The circular exclusion zones (centres) now in force."""
+        self.guidance.obstacles = [tuple(c) for c in centres_m]
 
     def _execute(self, command: VehicleCommand) -> int:
         """Carry out a COMMAND_LONG; returns its MAV_RESULT."""

@@ -20,12 +20,16 @@ from pymavlink.dialects.v20 import common as mavlink2
 from comms import keys
 from comms.network import NetworkConfigError, NetworkOpenError, add_network_arguments
 from comms.runtime import MAV_STATE_ACTIVE, MAV_STATE_CRITICAL, ProcessBus
+from comms.mission_protocol import FenceReceiver
 from comms.schedule import every_ticks
+from comms.wire import COMPONENT_ID
 from comms.zenoh_bus import ZenohSubscription
 from fleet.errors import FleetError
 from fleet.scenario import GAIN_SET_NAMES, load_scenario
 from vehicles.build import build_vehicle
+from comms.messages import ObstacleSet
 from vehicles.lockstep import LockstepInbox
+from vehicles.node import VehicleNode
 from comms.modes import Mode
 from vehicles.velocity_loop import CONTROLLERS
 
@@ -82,9 +86,17 @@ def run(args: argparse.Namespace) -> int:
     with ProcessBus(args, args.fleet_id, me.sysid, kinds, MAV_TYPES[me.kind]) as proc:
         subs = {keys.parse_key(k)[2]: proc.bus.subscribe(k) for k in node.subscriptions(args.fleet_id)}
         state_sub = subs[keys.STATE]
+        mission = proc.bus.subscribe(keys.vehicle_key(args.fleet_id, me.sysid, keys.MISSION))
+        reply_key = keys.vehicle_key(args.fleet_id, me.sysid, keys.MISSION_REPLY)
+        fence = FenceReceiver(me.sysid, COMPONENT_ID, radius_m=scenario.avoidance.obstacle_radius_lower_m,
+                              fence=[tuple(o.position_m) for o in scenario.obstacles],
+                              on_fence=lambda centres: _fence_changed(proc, node, args.fleet_id, centres))
         proc.system_status = MAV_STATE_ACTIVE
         while not proc.stopping.is_set():
             proc.heartbeat()
+            now = time.monotonic()
+            for msg in [*(r for m in mission.drain() for r in fence.handle(m, now)), *fence.poll(now)]:
+                proc.bus.publish(reply_key, msg)
             if inbox.next_state_time() is None:
                 state_sub.wait(lambda pending: len(pending) > 0, IDLE_WAIT_S)
             for sub in subs.values():
@@ -101,6 +113,13 @@ def run(args: argparse.Namespace) -> int:
             proc.system_status = MAV_STATE_CRITICAL if node.failsafe else MAV_STATE_ACTIVE
     print(json.dumps({"vehicle": name, "lockstep_input_misses": misses, **timing.summary()}), flush=True)
     return 0
+
+
+def _fence_changed(proc: ProcessBus, node: VehicleNode, fleet_id: str, centres) -> None:
+    """Use an uploaded fence, and tell the recorder (on this vehicle's own fence key)."""
+    node.set_obstacles(centres)
+    proc.bus.publish(keys.vehicle_key(fleet_id, node.sysid, keys.FENCE),
+                     ObstacleSet(node.last_time_s or 0.0, tuple(tuple(c) for c in centres)))
 
 
 class ControlTiming:

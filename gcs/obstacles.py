@@ -1,0 +1,110 @@
+"""``gcs obstacle add|remove|list|clear``: the fleet's buoys, with the fence mission protocol.
+
+``list`` downloads the fence of one vehicle; ``add`` and ``remove`` download
+it, change it and upload the result to every vehicle; ``clear`` sends
+MISSION_CLEAR_ALL to every vehicle. Each transfer is the MAVLink mission
+protocol (COUNT / REQUEST_INT / ITEM_INT / ACK) with its timeouts and retries.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from comms import keys
+from comms.mission_protocol import FenceDownloader, FenceUploader, result_name
+from comms.runtime import ProcessBus
+from comms.wire import COMPONENT_ID
+from fleet.errors import FleetError
+from fleet.scenario import load_scenario
+from gcs.commands import EXIT_REJECTED, EXIT_UNREACHABLE, GCS_CLI_SYSID, targets
+
+
+def _transfer(proc: ProcessBus, fleet_id: str, machines: dict[int, FenceUploader | FenceDownloader],
+              first: dict[int, list], timeout_s: float) -> None:
+    """Drive mission-protocol machines (one per vehicle sysid) until each is done or failed."""
+    replies = proc.bus.subscribe(keys.every_vehicle(fleet_id, keys.MISSION_REPLY))
+    for sysid, msgs in first.items():
+        key = keys.vehicle_key(fleet_id, sysid, keys.MISSION)
+        if not proc.bus.wait_for_subscribers(key, timeout_s):
+            machines[sysid].failed_unreachable = True
+            continue
+        for msg in msgs:
+            proc.bus.publish(key, msg)
+    deadline = time.monotonic() + timeout_s
+    while any(m.active for m in machines.values()) and time.monotonic() < deadline:
+        replies.wait(lambda pending: len(pending) > 0, 0.1)
+        now = time.monotonic()
+        outgoing = [(msg.get_srcSystem(), r) for msg in replies.drain() if msg.get_srcSystem() in machines
+                    for r in machines[msg.get_srcSystem()].handle(msg, now)]
+        outgoing += [(sysid, r) for sysid, m in machines.items() for r in m.poll(now)]
+        for sysid, msg in outgoing:
+            proc.bus.publish(keys.vehicle_key(fleet_id, sysid, keys.MISSION), msg)
+    replies.close()
+
+
+def _machine(cls, sysid: int, args: argparse.Namespace):
+    m = cls(GCS_CLI_SYSID, COMPONENT_ID, sysid, COMPONENT_ID, timeout_s=args.timeout)  # the wire sends as COMPONENT_ID
+    m.failed_unreachable = False
+    return m
+
+
+def _download(proc: ProcessBus, args: argparse.Namespace, sysid: int) -> list[tuple[float, float]]:
+    machine = _machine(FenceDownloader, sysid, args)
+    _transfer(proc, args.fleet_id, {sysid: machine}, {sysid: machine.start(time.monotonic())}, args.deadline)
+    if machine.failed_unreachable or not machine.done:
+        raise FleetError(f"could not read the fence of sysid {sysid}: {machine.error or 'no answer'}")
+    return [tuple(c) for c in machine.fence]
+
+
+def run(args: argparse.Namespace) -> int:
+    scenario = load_scenario(args.scenario)
+    chosen = targets(scenario, args.vehicle)
+    radius_m = scenario.avoidance.obstacle_radius_lower_m
+    kinds = {v.sysid: v.kind for v in scenario.vehicles}
+    with ProcessBus(args, args.fleet_id, GCS_CLI_SYSID, kinds, mavlink2.MAV_TYPE_GCS) as proc:
+        source = chosen[0][1] if args.vehicle else next(v.sysid for v in scenario.vehicles if v.kind == "usv")
+        if args.op == "list":
+            fence = _download(proc, args, source)
+            for i, (x, y) in enumerate(fence):
+                print(f"{i:>3}: x {x:9.3f} m  y {y:9.3f} m  (R_olo {radius_m} m)")
+            print(f"{len(fence)} obstacle(s) in the fence of {next(n for n, s in chosen if s == source)}"
+                  if args.vehicle else f"{len(fence)} obstacle(s)")
+            return 0
+        fence = [] if args.op == "clear" else _download(proc, args, source)
+        if args.op == "add":
+            fence.append((args.x, args.y))
+        elif args.op == "remove":
+            if not 0 <= args.index < len(fence):
+                raise FleetError(f"no obstacle {args.index}: the fence has {len(fence)} (see gcs obstacle list)")
+            del fence[args.index]
+        machines = {sysid: _machine(FenceUploader, sysid, args) for _, sysid in chosen}
+        now = time.monotonic()
+        first = {s: (m.clear(now) if args.op == "clear" else m.start(fence, radius_m, now)) for s, m in machines.items()}
+        _transfer(proc, args.fleet_id, machines, first, args.deadline)
+    results = {}
+    for name, sysid in chosen:
+        m = machines[sysid]
+        results[name] = ("no answer" if m.failed_unreachable or (m.error is not None and m.result is None)
+                         else result_name(m.result) if m.result is not None else "no answer")
+        print(f"{name:>8}: {args.op} -> {results[name]}")
+    if all(r == "no answer" for r in results.values()):
+        print(f"gcs: error: no vehicle of fleet {args.fleet_id!r} answered", file=sys.stderr)
+        return EXIT_UNREACHABLE
+    if any(r == "no answer" for r in results.values()):
+        return EXIT_UNREACHABLE
+    return 0 if all(r == "MAV_MISSION_ACCEPTED" for r in results.values()) else EXIT_REJECTED
+
+
+def finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
+    return value
