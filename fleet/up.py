@@ -27,6 +27,8 @@ import zenoh
 from comms import keys
 from comms.messages import ControllerTelemetry, Message, UavStateMsg, UsvStateMsg
 from comms.schedule import tick_of
+from comms.loss import SequenceTracker
+from comms.mavlink_codec import frame_header
 from comms.wire import RECORDER_SYSID, FleetWire, split_frames
 from comms.zenoh_bus import ZenohBus
 from fleet.build import RunOptions, leader_trajectory
@@ -104,6 +106,7 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
     bus = ZenohBus(session, wire.encode, wire.decode)
     raw_bus = ZenohBus(session, bytes, lambda raw, key: raw)
     tlog = TlogWriter(out_dir / "fleet.tlog") if out_dir is not None else None
+    frames = FrameLog(tlog)
     children = [Child(p.name, [sys.executable, "-m", *p.argv])
                 for p in fleet_processes(scenario_path, scenario, options, duration_s, endpoint, realtime, speed)]
     stop = threading.Event()
@@ -131,7 +134,7 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
                 collator.add(feed.drain())
             for tick, msgs in collator.ready():
                 recorder.sample(tick * scenario.time.control_period_s, msgs)
-            _log_frames(tlog, raw.drain())
+            frames.add(raw.drain())
             for fence in fences.drain():
                 for centre in fence.centres_m:
                     obstacle_since.setdefault(tuple(centre), collator.next_tick * scenario.time.control_period_s)
@@ -145,8 +148,8 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
         _stop_all(children)
         signal.signal(signal.SIGINT, previous[signal.SIGINT])
         signal.signal(signal.SIGTERM, previous[signal.SIGTERM])
+        frames.add(raw.drain())
         if tlog is not None:
-            _log_frames(tlog, raw.drain())
             tlog.close()
         bus.close()
         raw_bus.close()
@@ -169,7 +172,8 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
                    lockstep_deadline_misses=physics_counters["lockstep_deadline_misses"],
                    launcher_wall_time_s=wall_s, physics_transport=physics_counters["transport"],
                    tlog_frames=tlog.frames if tlog is not None else None,
-                   vehicles=_vehicle_reports(children[1:-1]))
+                   vehicles=_vehicle_reports(children[1:-1]),
+                   links=frames.links(metrics["sim_time_s"]))
     return RunResult(traj, metrics)
 
 
@@ -183,15 +187,34 @@ def _vehicle_reports(children: list[Child]) -> dict[str, dict]:
     return reports
 
 
-def _log_frames(tlog: TlogWriter | None, payloads: list[bytes]) -> None:
-    if tlog is None:
-        return
-    for payload in payloads:
-        try:
-            for frame in split_frames(payload):
-                tlog.write(frame)
-        except ValueError:
-            continue
+class FrameLog:
+    """Every frame the launcher sees: into the tlog, and counted per MAVLink source."""
+
+    def __init__(self, tlog: TlogWriter | None) -> None:
+        self.tlog = tlog
+        self.sequences = SequenceTracker()
+        self.bytes: dict[tuple[int, int], int] = defaultdict(int)
+
+    def add(self, payloads: list[bytes]) -> None:
+        for payload in payloads:
+            try:
+                frames = split_frames(payload)
+            except ValueError:
+                continue
+            for frame in frames:
+                header = frame_header(frame)
+                source = (header.source_system, header.source_component)
+                self.sequences.add(*source, header.sequence)
+                self.bytes[source] += len(frame)
+                if self.tlog is not None:
+                    self.tlog.write(frame)
+
+    def links(self, sim_time_s: float) -> dict[str, dict]:
+        """Per source "sysid/compid": frames received, lost and late (from sequence numbers), bytes, bit rate."""
+        return {f"{s}/{c}": {"received": n.received, "lost": n.lost, "late": n.late,
+                             "loss_ratio": n.loss_ratio, "bytes": self.bytes[(s, c)],
+                             "bps_mean": 8 * self.bytes[(s, c)] / sim_time_s if sim_time_s > 0 else None}
+                for (s, c), n in sorted(self.sequences.sources.items())}
 
 
 def _stop_all(children: list[Child]) -> None:
