@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from comms.network import NetworkConfigError, NetworkOpenError, add_network_arguments
 from fleet.errors import FleetError
@@ -33,7 +34,16 @@ def build_parser() -> argparse.ArgumentParser:
                                      epilog="exit codes: 0 done, 1 refused, 2 bad input, 3 unreachable")
     groups = parser.add_subparsers(dest="group", required=True)
     mission = groups.add_parser("mission", help="the leader trajectory").add_subparsers(dest="action", required=True)
-    _common(mission.add_parser("start", help="stream the scenario's leader and fence on sim time"))
+    start = mission.add_parser("start", help="stream the leader (the scenario's, or one given here) and the fence")
+    _common(start)
+    shape = start.add_mutually_exclusive_group()
+    shape.add_argument("--line", nargs=2, type=finite, metavar=("VX", "VY"),
+                       help="a straight line from --origin at (VX, VY) m/s")
+    shape.add_argument("--sine", nargs=4, type=finite, metavar=("VX", "VY", "AMPLITUDE_Y", "FREQUENCY_Y"),
+                       help="(VX, VY) m/s plus AMPLITUDE_Y sin(FREQUENCY_Y t) m on y, from --origin")
+    shape.add_argument("--waypoints", type=Path, metavar="FILE", help="CSV t_s,x_m,y_m, straight lines between")
+    start.add_argument("--origin", nargs=2, type=finite, default=(0.0, 0.0), metavar=("X", "Y"),
+                       help="start of --line/--sine in m (default: 0 0)")
     status = groups.add_parser("status", help="live table of the fleet")
     _common(status)
     status.add_argument("--once", action="store_true", help="listen for --seconds, print one table, exit")

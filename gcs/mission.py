@@ -18,13 +18,31 @@ from comms.schedule import tick_of
 from comms.wire import GCS_SYSID
 from fleet.scenario import load_scenario
 from gcs.build import build_ground_control
+from gcs.leader import LeaderTrajectory
+from gcs.waypoints import WaypointTrajectory
 
 IDLE_WAIT_S = 0.2
+
+
+def chosen_trajectory(args: argparse.Namespace) -> LeaderTrajectory | WaypointTrajectory | None:
+    """The trajectory given on the command line, or None for the scenario's."""
+    origin = tuple(getattr(args, "origin", (0.0, 0.0)))
+    if getattr(args, "line", None):
+        return LeaderTrajectory(origin, tuple(args.line), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0))
+    if getattr(args, "sine", None):
+        vx, vy, amplitude, frequency = args.sine
+        return LeaderTrajectory(origin, (vx, vy), (0.0, amplitude), (0.0, frequency), (0.0, 0.0))
+    if getattr(args, "waypoints", None):
+        return WaypointTrajectory.from_csv(args.waypoints)
+    return None
 
 
 def start(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     gcs = build_ground_control(scenario, args.fleet_id)
+    trajectory = chosen_trajectory(args)
+    if trajectory is not None:
+        gcs.trajectory = trajectory
     period = scenario.time.control_period_s
     kinds = {v.sysid: v.kind for v in scenario.vehicles}
     next_tick = 0
