@@ -135,8 +135,8 @@ def print_summary(result: RunResult, out: Path, pictures: list[Path]) -> None:
     m = result.metrics
     lines = [
         f"scenario {m['scenario']}  controller {m['controller']}  gains {m['gains']}  quantization {'on' if m['quantization'] else 'off'}",
-        f"sim time {m['sim_time_s']:.1f} s in {m['wall_time_s']:.2f} s wall ({m['realtime_factor']:.0f}x real time)",
-        f"min USV separation {_fmt(m['min_separation_m'])} m (R_lo), min obstacle clearance {_fmt(m['min_obstacle_clearance_m'])} m (R_olo), collisions {m['collisions']}",
+        f"sim time {m['sim_time_s']:.1f} s in {m['wall_time_s']:.2f} s wall ({m['realtime_factor']:.1f}x real time, {m['transport']})",
+        f"min USV separation {_fmt(m['min_separation_m'])} m, min obstacle clearance {_fmt(m['min_obstacle_clearance_m'])} m, collisions {m['collisions']} (violations of R_lo, R_olo)",
         f"formation error: final max {m['formation_error_final_max_m']:.3f} m, after {m['transient_s']:.0f} s max {_fmt(m['formation_error_after_transient_max_m'])} m; altitude error {m['altitude_error_final_m']:.3f} m",
         f"metrics:    {out / 'metrics.json'}",
         f"trajectory: {out / 'trajectory.npz'}",

@@ -55,6 +55,9 @@ def run_in_memory(scenario: Scenario, options: RunOptions, duration_s: float | N
     recorder_inbox = _subscribe_all(bus, recorder.subscriptions())
     ticks = int(round(duration_s / scenario.time.control_period_s)) + 1
     report_every = max(1, ticks // 100)
+    physics.warm_up()
+    for node in vehicles:
+        node.warm_up()
     _publish(bus, physics.states())
     started = time.perf_counter()
     for k in range(ticks):
