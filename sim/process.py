@@ -22,7 +22,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 from comms import keys
 from comms.messages import ActuatorCommand
 from comms.network import NetworkConfigError, NetworkOpenError, add_network_arguments
-from comms.runtime import MAV_STATE_ACTIVE, ProcessBus
+from comms.runtime import MAV_STATE_ACTIVE, ProcessBus, add_clock_arguments
 from comms.wire import GCS_SYSID, PHYSICS_SYSID, HeartbeatMsg
 from comms.zenoh_bus import ZenohSubscription
 from fleet.errors import FleetError
@@ -33,15 +33,9 @@ from sim.build import build_physics
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m sim", description="The fleet's physics process.")
     p.add_argument("scenario", help="scenario file (TOML)")
-    p.add_argument("--fleet-id", default="demo", help="fleet id in the key expressions (default: %(default)s)")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="sim seconds (default: the scenario's)")
     p.add_argument("--seed", type=int, default=0, help="seed of the scenario's [randomization] (default: 0)")
-    clock = p.add_mutually_exclusive_group()
-    clock.add_argument("--lockstep", action="store_true", default=True, help="lockstep clock (default)")
-    clock.add_argument("--realtime", action="store_true", help="real-time clock")
-    p.add_argument("--speed", type=float, default=1.0, help="real-time speed factor (default: %(default)s)")
-    p.add_argument("--deadline-ms", type=float, default=500.0,
-                   help="lockstep: wall time to wait for a tick's commands (default: %(default)s)")
+    add_clock_arguments(p, "a tick's commands")
     p.add_argument("--startup-timeout", type=float, default=60.0, metavar="S",
                    help="wall time to wait for every process's HEARTBEAT (default: %(default)s)")
     add_network_arguments(p)

@@ -4,40 +4,21 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
-import sys
-import time
-from pathlib import Path
 
 import pytest
+from helpers import gcs, start_fleet
 
 from fleet.up import free_port
 
-ROOT = Path(__file__).resolve().parents[1]
-CASE1 = "scenarios/case1.toml"
-
 pytestmark = pytest.mark.slow
-
-
-def _gcs(*args: str, endpoint: str, fleet_id: str, extra: list[str] | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "gcs", *args, CASE1, *(extra or []), "--fleet-id", fleet_id,
-                           "--mode", "client", "--connect", endpoint], cwd=ROOT, capture_output=True, text=True,
-                          timeout=60)
 
 
 @pytest.fixture(scope="module")
 def fleet(tmp_path_factory):
     fleet_id = f"gcs{os.getpid()}"
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    out = tmp_path_factory.mktemp("gcs")
-    launcher = subprocess.Popen([sys.executable, "-m", "fleet.cli", "up", CASE1, "--out", str(out), "--duration",
-                                 "80", "--realtime", "--speed", "4", "--fleet-id", fleet_id, "--listen", endpoint,
-                                 "--no-figures"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    tlog = out / "fleet.tlog"
-    deadline = time.monotonic() + 60.0
-    while time.monotonic() < deadline and not (tlog.exists() and tlog.stat().st_size > 20_000):
-        assert launcher.poll() is None, launcher.stderr.read()
-        time.sleep(0.1)  # polling a file another process writes, bounded by the deadline
+    launcher = start_fleet(tmp_path_factory.mktemp("gcs"), fleet_id, endpoint, "--duration", "80", "--realtime",
+                           "--speed", "4")
     yield endpoint, fleet_id
     launcher.send_signal(signal.SIGINT)
     launcher.communicate(timeout=30)
@@ -46,7 +27,7 @@ def fleet(tmp_path_factory):
 def test_status_lists_every_vehicle_with_its_type_and_mode(fleet):
     """`gcs status --once` prints one row per vehicle, each heard, a quadrotor and four boats in formation."""
     endpoint, fleet_id = fleet
-    done = _gcs("status", "--once", "--seconds", "2.5", endpoint=endpoint, fleet_id=fleet_id)
+    done = gcs("status", "--once", "--seconds", "2.5", endpoint=endpoint, fleet_id=fleet_id)
     assert done.returncode == 0, done.stderr
     rows = {line.split()[0]: line.split() for line in done.stdout.strip().splitlines()[-5:]}
     assert set(rows) == {"uav", "usv1", "usv2", "usv3", "usv4"}
@@ -57,21 +38,21 @@ def test_status_lists_every_vehicle_with_its_type_and_mode(fleet):
 def test_hold_and_resume_are_acknowledged_and_show_in_status(fleet):
     """`gcs hold --vehicle usv1` is accepted and the heartbeat reports hold; `gcs resume` brings it back."""
     endpoint, fleet_id = fleet
-    hold = _gcs("hold", "--vehicle", "usv1", endpoint=endpoint, fleet_id=fleet_id)
+    hold = gcs("hold", "--vehicle", "usv1", endpoint=endpoint, fleet_id=fleet_id)
     assert hold.returncode == 0, hold.stdout + hold.stderr
     assert "usv1: hold accepted" in hold.stdout
-    status = _gcs("status", "--once", "--seconds", "2.5", endpoint=endpoint, fleet_id=fleet_id)
+    status = gcs("status", "--once", "--seconds", "2.5", endpoint=endpoint, fleet_id=fleet_id)
     rows = {line.split()[0]: line.split() for line in status.stdout.strip().splitlines()[-5:]}
     assert rows["usv1"][3] == "hold" and rows["usv2"][3] == "formation"
-    resume = _gcs("resume", "--vehicle", "usv1", endpoint=endpoint, fleet_id=fleet_id)
+    resume = gcs("resume", "--vehicle", "usv1", endpoint=endpoint, fleet_id=fleet_id)
     assert resume.returncode == 0 and "usv1: resume accepted" in resume.stdout
 
 
 def test_unknown_vehicle_and_unreachable_fleet_give_clear_errors(fleet):
     """An unknown vehicle is refused with exit 2 naming the fleet's vehicles; a fleet id nobody uses gives exit 3."""
     endpoint, fleet_id = fleet
-    bad = _gcs("hold", "--vehicle", "usv9", endpoint=endpoint, fleet_id=fleet_id)
+    bad = gcs("hold", "--vehicle", "usv9", endpoint=endpoint, fleet_id=fleet_id)
     assert bad.returncode == 2 and "unknown vehicle usv9" in bad.stderr and "Traceback" not in bad.stderr
-    gone = _gcs("arm", "--timeout", "0.3", "--retries", "1", endpoint=endpoint, fleet_id="nobody-here")
+    gone = gcs("arm", "--timeout", "0.3", "--retries", "1", endpoint=endpoint, fleet_id="nobody-here")
     assert gone.returncode == 3 and "answered" in gone.stderr
 

@@ -4,26 +4,14 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
-import time
-from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import gcs, start_fleet
 
 from fleet.up import free_port
 
-ROOT = Path(__file__).resolve().parents[1]
-CASE1 = "scenarios/case1.toml"
-
 pytestmark = pytest.mark.slow
-
-
-def _gcs(*args: str, endpoint: str, fleet_id: str, extra: list[str] | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "gcs", *args, CASE1, *(extra or []), "--fleet-id", fleet_id,
-                           "--mode", "client", "--connect", endpoint], cwd=ROOT, capture_output=True, text=True,
-                          timeout=60)
 
 
 def test_buoy_added_during_the_mission_makes_the_nearest_vessel_deviate(tmp_path):
@@ -32,19 +20,12 @@ def test_buoy_added_during_the_mission_makes_the_nearest_vessel_deviate(tmp_path
     fleet_id = f"buoy{os.getpid()}"
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     out = tmp_path / "run"
-    launcher = subprocess.Popen([sys.executable, "-m", "fleet.cli", "up", CASE1, "--out", str(out), "--duration",
-                                 "40", "--realtime", "--speed", "2", "--fleet-id", fleet_id, "--listen", endpoint,
-                                 "--no-figures"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    tlog = out / "fleet.tlog"
-    deadline = time.monotonic() + 60.0
-    while time.monotonic() < deadline and not (tlog.exists() and tlog.stat().st_size > 20_000):
-        assert launcher.poll() is None, launcher.stderr.read()
-        time.sleep(0.1)  # polling a file another process writes, bounded by the deadline
+    launcher = start_fleet(out, fleet_id, endpoint, "--duration", "40", "--realtime", "--speed", "2")
     buoy = (20.07, -4.22)  # 1.5 m outside USV4's nominal path, reached near t = 28 s
-    added = _gcs("obstacle", "add", endpoint=endpoint, fleet_id=fleet_id, extra=[str(buoy[0]), str(buoy[1])])
+    added = gcs("obstacle", "add", endpoint=endpoint, fleet_id=fleet_id, extra=[str(buoy[0]), str(buoy[1])])
     assert added.returncode == 0, added.stdout + added.stderr
     assert added.stdout.count("MAV_MISSION_ACCEPTED") == 5
-    listed = _gcs("obstacle", "list", endpoint=endpoint, fleet_id=fleet_id, extra=["--vehicle", "usv4"])
+    listed = gcs("obstacle", "list", endpoint=endpoint, fleet_id=fleet_id, extra=["--vehicle", "usv4"])
     assert "3 obstacle(s)" in listed.stdout and "20.070" in listed.stdout
     _, stderr = launcher.communicate(timeout=120)
     assert launcher.returncode == 0, stderr

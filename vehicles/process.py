@@ -19,7 +19,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from comms import keys
 from comms.network import NetworkConfigError, NetworkOpenError, add_network_arguments
-from comms.runtime import MAV_STATE_ACTIVE, MAV_STATE_CRITICAL, ProcessBus
+from comms.runtime import MAV_STATE_ACTIVE, MAV_STATE_CRITICAL, ProcessBus, add_clock_arguments
 from comms.mission_protocol import FenceReceiver
 from comms.schedule import every_ticks
 from comms.wire import COMPONENT_ID
@@ -43,16 +43,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     who = p.add_mutually_exclusive_group(required=True)
     who.add_argument("--vehicle", metavar="NAME", help="vehicle name in the scenario")
     who.add_argument("--sysid", type=int, help="vehicle MAVLink system id in the scenario")
-    p.add_argument("--fleet-id", default="demo", help="fleet id in the key expressions (default: %(default)s)")
     p.add_argument("--gains", choices=GAIN_SET_NAMES, default="default", help="gain set (default: %(default)s)")
     p.add_argument("--controller", choices=CONTROLLERS, default="proposed", help="(default: %(default)s)")
     p.add_argument("--no-quantization", action="store_true", help="send unquantized actuator commands")
-    clock = p.add_mutually_exclusive_group()
-    clock.add_argument("--lockstep", action="store_true", default=True, help="wait for each tick's inputs (default)")
-    clock.add_argument("--realtime", action="store_true", help="compute on each state with what has arrived")
-    p.add_argument("--speed", type=float, default=1.0, help="real time: the clock's speed factor (default: 1)")
-    p.add_argument("--deadline-ms", type=float, default=500.0,
-                   help="lockstep: wall time to wait for a tick's inputs (default: %(default)s)")
+    add_clock_arguments(p, "a tick's inputs (real time: compute on each state with what has arrived)")
     add_network_arguments(p)
     return p.parse_args(argv)
 

@@ -1,0 +1,32 @@
+"""Shared by the tests that drive a running `fleet up` from the outside."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CASE1 = "scenarios/case1.toml"
+
+
+def gcs(*args: str, endpoint: str, fleet_id: str, extra: list[str] | None = None) -> subprocess.CompletedProcess:
+    """Run `gcs ARGS... SCENARIO EXTRA...` against the fleet's router."""
+    return subprocess.run([sys.executable, "-m", "gcs", *args, CASE1, *(extra or []), "--fleet-id", fleet_id,
+                           "--mode", "client", "--connect", endpoint], cwd=ROOT, capture_output=True, text=True,
+                          timeout=60)
+
+
+def start_fleet(out: Path, fleet_id: str, endpoint: str, *flags: str) -> subprocess.Popen:
+    """Start `fleet up` on Case 1 and return once its tlog shows it running (60 s at most)."""
+    launcher = subprocess.Popen([sys.executable, "-m", "fleet.cli", "up", CASE1, "--out", str(out), "--fleet-id",
+                                 fleet_id, "--listen", endpoint, "--no-figures", *flags],
+                                cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    tlog = out / "fleet.tlog"
+    deadline = time.monotonic() + 60.0
+    while time.monotonic() < deadline and not (tlog.exists() and tlog.stat().st_size > 20_000):
+        assert launcher.poll() is None, launcher.stderr.read()
+        time.sleep(0.1)  # polling a file another process writes, bounded by the deadline
+    assert tlog.exists(), "the fleet did not start within 60 s"
+    return launcher
