@@ -103,8 +103,7 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
         session = zenoh.open(config)
     except zenoh.ZError as exc:
         raise FleetError(f"cannot open the fleet's router on {endpoint}: {exc}") from None
-    bus = ZenohBus(session, wire.encode, wire.decode)
-    raw_bus = ZenohBus(session, bytes, lambda raw, key: raw)
+    raw_bus = ZenohBus(session, bytes, lambda raw, key: (key, raw))
     tlog = TlogWriter(out_dir / "fleet.tlog") if out_dir is not None else None
     frames = FrameLog(tlog)
     children = [Child(p.name, [sys.executable, "-m", *p.argv])
@@ -112,9 +111,6 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        feeds = [bus.subscribe(keys.every_vehicle(options.fleet_id, keys.STATE)),
-                 bus.subscribe(keys.every_vehicle(options.fleet_id, keys.TELEMETRY))]
-        fences = bus.subscribe(keys.every_vehicle(options.fleet_id, keys.FENCE))
         obstacle_since: dict[tuple[float, float], float] = {tuple(o.position_m): 0.0 for o in scenario.obstacles}
         raw = raw_bus.subscribe(f"fleet/{options.fleet_id}/**")
         recorder = Recorder(
@@ -129,15 +125,23 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
         physics = children[0].process
         grace_deadline = None
         while collator.next_tick <= last_tick and not stop.is_set():
-            feeds[1].wait(lambda pending: len(pending) > 0, 0.2)
-            for feed in feeds:
-                collator.add(feed.drain())
+            raw.wait(lambda pending: len(pending) > 0, 0.2)
+            for key, payload in raw.drain():
+                frames.add([payload])
+                stream = key.rsplit("/", 1)[-1]
+                if stream not in (keys.STATE, keys.TELEMETRY, keys.FENCE):
+                    continue
+                try:
+                    message = wire.decode(payload, key)
+                except ValueError:
+                    continue  # unreadable: the tlog keeps what it could split, the recorder skips it
+                if stream == keys.FENCE:
+                    for centre in message.centres_m:
+                        obstacle_since.setdefault(tuple(centre), collator.next_tick * scenario.time.control_period_s)
+                else:
+                    collator.add([message])
             for tick, msgs in collator.ready():
                 recorder.sample(tick * scenario.time.control_period_s, msgs)
-            frames.add(raw.drain())
-            for fence in fences.drain():
-                for centre in fence.centres_m:
-                    obstacle_since.setdefault(tuple(centre), collator.next_tick * scenario.time.control_period_s)
             now = time.monotonic()
             if grace_deadline is None and any(c.process.poll() is not None for c in children):
                 grace_deadline = now + GRACE_S  # a child has ended: what is in flight may still arrive
@@ -148,10 +152,9 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
         _stop_all(children)
         signal.signal(signal.SIGINT, previous[signal.SIGINT])
         signal.signal(signal.SIGTERM, previous[signal.SIGTERM])
-        frames.add(raw.drain())
+        frames.add([payload for _, payload in raw.drain()])
         if tlog is not None:
             tlog.close()
-        bus.close()
         raw_bus.close()
         session.close()
     if stop.is_set():

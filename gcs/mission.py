@@ -47,7 +47,8 @@ def start(args: argparse.Namespace) -> int:
     kinds = {v.sysid: v.kind for v in scenario.vehicles}
     next_tick = 0
     with ProcessBus(args, args.fleet_id, GCS_SYSID, kinds, mavlink2.MAV_TYPE_GCS) as proc:
-        states = proc.bus.subscribe(keys.every_vehicle(args.fleet_id, keys.STATE))
+        clock_vehicle = scenario.vehicles[0].sysid  # the sim time of one vehicle's states is the fleet's clock
+        states = proc.bus.subscribe(keys.vehicle_key(args.fleet_id, clock_vehicle, keys.STATE))
         proc.system_status = MAV_STATE_ACTIVE
         while not proc.stopping.is_set():
             proc.heartbeat()
