@@ -125,8 +125,11 @@ class AvoidanceConfig:
 
 @dataclass(frozen=True, slots=True)
 class ObstacleConfig:
+    """A buoy: in force from the start, or injected by the GCS at ``appear_at_s`` of sim time."""
+
     name: str
     position_m: tuple[float, ...] = vector(2)
+    appear_at_s: float = dataclasses.field(default=0.0, metadata={"check": "nonnegative"})
 
 
 @dataclass(frozen=True, slots=True)

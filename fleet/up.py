@@ -111,7 +111,7 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        obstacle_since: dict[tuple[float, float], float] = {tuple(o.position_m): 0.0 for o in scenario.obstacles}
+        obstacle_since = {tuple(o.position_m): 0.0 for o in scenario.obstacles if o.appear_at_s == 0.0}
         raw = raw_bus.subscribe(f"fleet/{options.fleet_id}/**")
         recorder = Recorder(
             [RecordedVehicle(v.name, v.kind, v.sysid, tuple(v.formation_offset_m)) for v in scenario.vehicles],

@@ -16,4 +16,5 @@ def leader_trajectory(s: Scenario) -> LeaderTrajectory:
 def build_ground_control(s: Scenario, fleet_id: str) -> GroundControl:
     """The GCS node streaming the scenario's leader and fence."""
     return GroundControl(leader_trajectory(s), s.leader.setpoint_rate_hz,
-                         [tuple(o.position_m) for o in s.obstacles], fleet_id, s.time.control_period_s)
+                         [(tuple(o.position_m), o.appear_at_s) for o in s.obstacles], fleet_id,
+                         s.time.control_period_s)

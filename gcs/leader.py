@@ -34,15 +34,17 @@ class LeaderTrajectory:
 
 
 class GroundControl:
-    """Streams the leader setpoint at its rate; announces the scenario's fence on the
-    first tick (later changes go to each vehicle with the fence mission protocol)."""
+    """Streams the leader setpoint at its rate; announces the fence on the first tick
+    and again, with the new buoy, on the tick an injected obstacle appears (the
+    distributed GCS uploads those changes with the fence mission protocol)."""
 
-    def __init__(self, trajectory: LeaderTrajectory, rate_hz: float, obstacles: list[tuple[float, float]],
-                 fleet_id: str, control_period_s: float) -> None:
+    def __init__(self, trajectory: LeaderTrajectory, rate_hz: float,
+                 obstacles: list[tuple[tuple[float, float], float]], fleet_id: str, control_period_s: float) -> None:
         self.trajectory = trajectory
         self.control_period_s = control_period_s
         self.every = every_ticks(rate_hz, control_period_s)
-        self.obstacles = obstacles
+        self.schedule = sorted(obstacles, key=lambda item: item[1])
+        self.obstacles: list[tuple[float, float]] = []
         self.leader_key = keys.fleet_key(fleet_id, keys.LEADER)
         self.fence_key = keys.fleet_key(fleet_id, keys.FENCE)
 
@@ -50,8 +52,10 @@ class GroundControl:
         """What is due at ``time_s``: the fence on tick 0, the setpoint on every leader tick."""
         tick = tick_of(time_s, self.control_period_s)
         out: list[tuple[str, Message]] = []
-        if tick == 0:
-            out.append((self.fence_key, ObstacleSet(time_s, tuple(self.obstacles))))
+        appeared = [centre for centre, at_s in self.schedule if at_s <= time_s + 1e-9]
+        if tick == 0 or len(appeared) > len(self.obstacles):
+            self.obstacles = appeared
+            out.append((self.fence_key, ObstacleSet(time_s, tuple(appeared))))
         if is_due(tick, self.every):
             out.append((self.leader_key, self.trajectory.sample(time_s)))
         return out

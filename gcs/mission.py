@@ -1,23 +1,28 @@
 """``gcs mission start``: stream the virtual leader and the fence on sim time.
 
-The GCS follows the physics clock from the states it hears (as a ground
+The GCS follows the physics clock from one vehicle's states (as a ground
 station follows telemetry) and, for every tick in order, publishes what the
-in-memory ground station would: on each leader tick the setpoint and the fence.
+in-memory ground station would: the setpoint on each leader tick and the fence
+on the first; a buoy the scenario injects later (``appear_at_s``) it uploads to
+every vehicle with the fence mission protocol.
 """
 
 from __future__ import annotations
 
 import argparse
+import time
 
 from pymavlink.dialects.v20 import common as mavlink2
 
 from comms import keys
-from comms.messages import UavStateMsg, UsvStateMsg
+from comms.messages import ObstacleSet, UavStateMsg, UsvStateMsg
+from comms.mission_protocol import FenceUploader
 from comms.runtime import MAV_STATE_ACTIVE, ProcessBus
 from comms.schedule import tick_of
 from comms.wire import GCS_SYSID
 from fleet.scenario import load_scenario
 from gcs.build import build_ground_control
+from gcs.fence_link import FenceTransfers
 from gcs.leader import LeaderTrajectory
 from gcs.waypoints import WaypointTrajectory
 
@@ -37,6 +42,13 @@ def chosen_trajectory(args: argparse.Namespace) -> LeaderTrajectory | WaypointTr
     return None
 
 
+def _upload(uploads: FenceTransfers, kinds: dict[int, str], centres, radius_m: float) -> None:
+    now = time.monotonic()
+    for sysid in kinds:
+        machine = uploads.machine(FenceUploader, sysid, 1.5)
+        uploads.begin(sysid, machine, machine.start(centres, radius_m, now))
+
+
 def start(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     gcs = build_ground_control(scenario, args.fleet_id)
@@ -46,7 +58,9 @@ def start(args: argparse.Namespace) -> int:
     period = scenario.time.control_period_s
     kinds = {v.sysid: v.kind for v in scenario.vehicles}
     next_tick = 0
+    radius_m = scenario.avoidance.obstacle_radius_lower_m
     with ProcessBus(args, args.fleet_id, GCS_SYSID, kinds, mavlink2.MAV_TYPE_GCS) as proc:
+        uploads = FenceTransfers(proc, args.fleet_id)
         clock_vehicle = scenario.vehicles[0].sysid  # the sim time of one vehicle's states is the fleet's clock
         states = proc.bus.subscribe(keys.vehicle_key(args.fleet_id, clock_vehicle, keys.STATE))
         proc.system_status = MAV_STATE_ACTIVE
@@ -57,6 +71,10 @@ def start(args: argparse.Namespace) -> int:
                           if isinstance(m, (UsvStateMsg, UavStateMsg))), default=-1)
             while next_tick <= newest:
                 for key, msg in gcs.step(next_tick * period):
-                    proc.bus.publish(key, msg)
+                    if isinstance(msg, ObstacleSet) and next_tick > 0:
+                        _upload(uploads, kinds, msg.centres_m, radius_m)  # an injected buoy: mission protocol
+                    else:
+                        proc.bus.publish(key, msg)
                 next_tick += 1
+            uploads.service()
     return 0

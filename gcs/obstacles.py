@@ -22,41 +22,34 @@ from comms.wire import COMPONENT_ID
 from fleet.errors import FleetError
 from fleet.scenario import load_scenario
 from gcs.commands import EXIT_REJECTED, EXIT_UNREACHABLE, GCS_CLI_SYSID, targets
+from gcs.fence_link import FenceTransfers
 
 
-def _transfer(proc: ProcessBus, fleet_id: str, machines: dict[int, FenceUploader | FenceDownloader],
-              first: dict[int, list], timeout_s: float) -> None:
-    """Drive mission-protocol machines (one per vehicle sysid) until each is done or failed."""
-    replies = proc.bus.subscribe(keys.every_vehicle(fleet_id, keys.MISSION_REPLY))
-    for sysid, msgs in first.items():
-        key = keys.vehicle_key(fleet_id, sysid, keys.MISSION)
-        if not proc.bus.wait_for_subscribers(key, timeout_s):
-            machines[sysid].failed_unreachable = True
-            continue
-        for msg in msgs:
-            proc.bus.publish(key, msg)
-    deadline = time.monotonic() + timeout_s
-    while any(m.active for m in machines.values()) and time.monotonic() < deadline:
-        replies.wait(lambda pending: len(pending) > 0, 0.1)
-        now = time.monotonic()
-        outgoing = [(msg.get_srcSystem(), r) for msg in replies.drain() if msg.get_srcSystem() in machines
-                    for r in machines[msg.get_srcSystem()].handle(msg, now)]
-        outgoing += [(sysid, r) for sysid, m in machines.items() for r in m.poll(now)]
-        for sysid, msg in outgoing:
-            proc.bus.publish(keys.vehicle_key(fleet_id, sysid, keys.MISSION), msg)
-    replies.close()
+def _transfer(proc: ProcessBus, args: argparse.Namespace, machines: dict[int, FenceUploader | FenceDownloader],
+              first: dict[int, list]) -> set[int]:
+    """Drive one machine per vehicle until each is done or failed; returns the sysids that never listened."""
+    link = FenceTransfers(proc, args.fleet_id)
+    unreachable = set()
+    try:
+        for sysid, msgs in first.items():
+            if not proc.bus.wait_for_subscribers(keys.vehicle_key(args.fleet_id, sysid, keys.MISSION), args.timeout):
+                unreachable.add(sysid)
+                continue
+            link.begin(sysid, machines[sysid], msgs)
+        link.run_until_done(args.deadline)
+    finally:
+        link.close()
+    return unreachable
 
 
 def _machine(cls, sysid: int, args: argparse.Namespace):
-    m = cls(GCS_CLI_SYSID, COMPONENT_ID, sysid, COMPONENT_ID, timeout_s=args.timeout)  # the wire sends as COMPONENT_ID
-    m.failed_unreachable = False
-    return m
+    return cls(GCS_CLI_SYSID, COMPONENT_ID, sysid, COMPONENT_ID, timeout_s=args.timeout)  # the wire sends as COMPONENT_ID
 
 
 def _download(proc: ProcessBus, args: argparse.Namespace, sysid: int) -> list[tuple[float, float]]:
     machine = _machine(FenceDownloader, sysid, args)
-    _transfer(proc, args.fleet_id, {sysid: machine}, {sysid: machine.start(time.monotonic())}, args.deadline)
-    if machine.failed_unreachable or not machine.done:
+    unreachable = _transfer(proc, args, {sysid: machine}, {sysid: machine.start(time.monotonic())})
+    if unreachable or not machine.done:
         raise FleetError(f"could not read the fence of sysid {sysid}: {machine.error or 'no answer'}")
     return [tuple(c) for c in machine.fence]
 
@@ -85,12 +78,11 @@ def run(args: argparse.Namespace) -> int:
         machines = {sysid: _machine(FenceUploader, sysid, args) for _, sysid in chosen}
         now = time.monotonic()
         first = {s: (m.clear(now) if args.op == "clear" else m.start(fence, radius_m, now)) for s, m in machines.items()}
-        _transfer(proc, args.fleet_id, machines, first, args.deadline)
+        unreachable = _transfer(proc, args, machines, first)
     results = {}
     for name, sysid in chosen:
         m = machines[sysid]
-        results[name] = ("no answer" if m.failed_unreachable or (m.error is not None and m.result is None)
-                         else result_name(m.result) if m.result is not None else "no answer")
+        results[name] = ("no answer" if sysid in unreachable or m.result is None else result_name(m.result))
         print(f"{name:>8}: {args.op} -> {results[name]}")
     if all(r == "no answer" for r in results.values()):
         print(f"gcs: error: no vehicle of fleet {args.fleet_id!r} answered", file=sys.stderr)

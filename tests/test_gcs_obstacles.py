@@ -16,17 +16,18 @@ pytestmark = pytest.mark.slow
 
 def test_buoy_added_during_the_mission_makes_the_nearest_vessel_deviate(tmp_path):
     """`gcs obstacle add` during a running mission reaches every vehicle by the fence mission protocol;
-    USV4, whose nominal path passes 1.5 m from the new buoy, deviates and keeps R_olo = 3 m from it."""
+    USV4, which passes 1 m from that point without the buoy (tests/test_obstacle_injection.py), deviates
+    and keeps R_olo = 3 m from it."""
     fleet_id = f"buoy{os.getpid()}"
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     out = tmp_path / "run"
     launcher = start_fleet(out, fleet_id, endpoint, "--duration", "40", "--realtime", "--speed", "2")
-    buoy = (20.07, -4.22)  # 1.5 m outside USV4's nominal path, reached near t = 28 s
+    buoy = (7.99, -7.85)  # 1 m outside the point USV4 passes at t = 18 s when there is no buoy
     added = gcs("obstacle", "add", endpoint=endpoint, fleet_id=fleet_id, extra=[str(buoy[0]), str(buoy[1])])
     assert added.returncode == 0, added.stdout + added.stderr
     assert added.stdout.count("MAV_MISSION_ACCEPTED") == 5
     listed = gcs("obstacle", "list", endpoint=endpoint, fleet_id=fleet_id, extra=["--vehicle", "usv4"])
-    assert "3 obstacle(s)" in listed.stdout and "20.070" in listed.stdout
+    assert "3 obstacle(s)" in listed.stdout and "7.990" in listed.stdout
     _, stderr = launcher.communicate(timeout=120)
     assert launcher.returncode == 0, stderr
     traj = np.load(out / "trajectory.npz")

@@ -83,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
         mission = proc.bus.subscribe(keys.vehicle_key(args.fleet_id, me.sysid, keys.MISSION))
         reply_key = keys.vehicle_key(args.fleet_id, me.sysid, keys.MISSION_REPLY)
         fence = FenceReceiver(me.sysid, COMPONENT_ID, radius_m=scenario.avoidance.obstacle_radius_lower_m,
-                              fence=[tuple(o.position_m) for o in scenario.obstacles],
+                              fence=[tuple(o.position_m) for o in scenario.obstacles if o.appear_at_s == 0.0],
                               on_fence=lambda centres: _fence_changed(proc, node, args.fleet_id, centres))
         proc.system_status = MAV_STATE_ACTIVE
         while not proc.stopping.is_set():
