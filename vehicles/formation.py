@@ -67,6 +67,8 @@ class FormationGuidance:
         self.reports: dict[int, tuple[float, float, float, float, float]] = {}
         self.positions: dict[int, tuple[float, float]] = {}
         self.fresh: set[int] = set()
+        self.neighbour_ids = frozenset(nb.sysid for nb in role.neighbours)
+        self.any_stale = False
         self.obstacles: list[tuple[float, float]] = []
         self._active: tuple[int, ...] | None = None
         self.last_error: tuple[float, float] = (0.0, 0.0)
@@ -96,6 +98,7 @@ class FormationGuidance:
             if not extrapolate:
                 age = 0.0
             positions[sysid] = (x + vx * age, y + vy * age)
+        self.any_stale = len(fresh) < len(self.reports)
 
     @property
     def lost_neighbours(self) -> list[int]:

@@ -163,8 +163,8 @@ class VehicleNode:
         pinned = self.setup.role.leader_weight > 0.0
         if pinned and self.leader is not None and time_s - self.leader.time_s > self.setup.leader_timeout_s:
             return "leader lost"
-        lost = self.guidance.lost_neighbours
-        if lost and not self.guidance.fresh & {nb.sysid for nb in self.setup.role.neighbours} and not pinned:
+        g = self.guidance
+        if not pinned and g.any_stale and g.lost_neighbours and not g.fresh & g.neighbour_ids:
             return "links lost"
         return None
 
