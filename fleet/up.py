@@ -122,7 +122,6 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
             child.process = subprocess.Popen(child.argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                              env={**os.environ, "PYTHONUNBUFFERED": "1"})
         started = time.monotonic()
-        physics = children[0].process
         grace_deadline = None
         while collator.next_tick <= last_tick and not stop.is_set():
             raw.wait(lambda pending: len(pending) > 0, 0.2)

@@ -9,7 +9,6 @@ Disturbance ``w`` = the earth-frame acceleration (x, y, z), m/s^2.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
