@@ -44,9 +44,13 @@ class LockstepInbox:
                 self.have_fence = True
             self.held.append(m)
 
-    def next_state_time(self) -> float | None:
+    def next_state_time(self, newest: bool = False) -> float | None:
+        """The oldest held state's time (lockstep: every tick in turn), or the newest (real time:
+        a vehicle that fell behind skips to the present, and the skipped states are counted)."""
         times = [m.time_s for m in self.held if isinstance(m, self.state_type)]
-        return min(times) if times else None
+        if not times:
+            return None
+        return max(times) if newest else min(times)
 
     def missing(self, time_s: float) -> list[str]:
         """What tick ``time_s`` still lacks (empty when it can be computed)."""

@@ -95,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
                 state_sub.wait(lambda pending: len(pending) > 0, IDLE_WAIT_S)
             for sub in subs.values():
                 inbox.add(sub.drain())
-            t = inbox.next_state_time()
+            t = inbox.next_state_time(newest=args.realtime)
             if t is None:
                 continue
             if not args.realtime and not _wait_complete(inbox, subs, t, args.deadline_ms / 1000.0):
