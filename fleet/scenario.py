@@ -207,6 +207,7 @@ class GainSet:
     uav_smc_c_per_s: float = positive()
     uav_smc_l_per_s: float = positive()
     smc_boundary_layer_m_s: float = nonnegative()
+    smc_anti_windup: bool
     smc_rho: float = positive()
     uav_smc_rho: float = positive()
     mu_varsigma: float = positive()

@@ -41,6 +41,7 @@ from gcs.tlog import TlogWriter
 
 STOP_TIMEOUT_S = 10.0
 GRACE_S = 3.0
+REALTIME_TELEMETRY_WAIT_TICKS = 50
 
 
 @dataclass
@@ -54,16 +55,27 @@ class Child:
 
 @dataclass
 class TickCollator:
-    """Releases a tick's messages once every vehicle's state and telemetry of it are in."""
+    """Releases a tick's messages once every vehicle's state and telemetry of it are in.
+
+    With ``telemetry_wait_ticks`` (real time, where a vehicle that falls behind
+    skips states) a tick whose states are all in is also released once states
+    that many ticks newer have arrived; the recorder then keeps the vehicle's
+    last telemetry for it."""
 
     sysids: set[int]
     period_s: float
+    telemetry_wait_ticks: int | None = None
     pending: dict[int, list[Message]] = field(default_factory=lambda: defaultdict(list))
     next_tick: int = 0
+    newest_state_tick: int = -1
+    finished: bool = False
 
     def add(self, messages: list[Message]) -> None:
         for m in messages:
-            self.pending[tick_of(m.time_s, self.period_s)].append(m)
+            tick = tick_of(m.time_s, self.period_s)
+            self.pending[tick].append(m)
+            if isinstance(m, (UsvStateMsg, UavStateMsg)):
+                self.newest_state_tick = max(self.newest_state_tick, tick)
 
     def ready(self) -> list[tuple[int, list[Message]]]:
         out = []
@@ -71,10 +83,16 @@ class TickCollator:
             msgs = self.pending.get(self.next_tick, [])
             states = {m.sysid for m in msgs if isinstance(m, (UsvStateMsg, UavStateMsg))}
             telemetry = {m.sysid for m in msgs if isinstance(m, ControllerTelemetry)}
-            if not (self.sysids <= states and self.sysids <= telemetry):
+            waited = (self.telemetry_wait_ticks is not None
+                      and (self.finished or self.newest_state_tick - self.next_tick >= self.telemetry_wait_ticks))
+            if not (self.sysids <= states and (self.sysids <= telemetry or waited)):
                 return out
             out.append((self.next_tick, self.pending.pop(self.next_tick)))
             self.next_tick += 1
+
+
+def physics_done(children: list[Child]) -> bool:
+    return children[0].process is not None and children[0].process.poll() is not None
 
 
 def free_port() -> int:
@@ -116,7 +134,8 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
         recorder = Recorder(
             [RecordedVehicle(v.name, v.kind, v.sysid, tuple(v.formation_offset_m)) for v in scenario.vehicles],
             leader_trajectory(scenario), scenario.known_model.usv_hand_point_distance_m, options.fleet_id)
-        collator = TickCollator(set(kinds), scenario.time.control_period_s)
+        collator = TickCollator(set(kinds), scenario.time.control_period_s,
+                                telemetry_wait_ticks=REALTIME_TELEMETRY_WAIT_TICKS if realtime else None)
         last_tick = int(round(duration_s / scenario.time.control_period_s))
         for child in children:
             child.process = subprocess.Popen(child.argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -144,6 +163,8 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
             now = time.monotonic()
             if grace_deadline is None and any(c.process.poll() is not None for c in children):
                 grace_deadline = now + GRACE_S  # a child has ended: what is in flight may still arrive
+            if grace_deadline is not None and physics_done(children) and collator.telemetry_wait_ticks is not None:
+                collator.finished = True  # real time: nothing newer will come to wait for
             if (grace_deadline is not None and now > grace_deadline) or now - started > timeout_s:
                 break
         wall_s = time.monotonic() - started

@@ -32,6 +32,9 @@ class VehicleSetup:
     altitude: AltitudeGains
     attitude: AttitudeGains
     actuator_steps: tuple[float, ...]
+    actuator_lower: tuple[float, ...]
+    actuator_upper: tuple[float, ...]
+    anti_windup: bool
     position_step_m: float
     velocity_step_m_s: float
     broadcast_period_s: float
@@ -86,6 +89,13 @@ def vehicle_setup(scenario: Scenario, name: str, gains_name: str, controller: st
         steps = (q.uav_thrust_step_n,) + (q.uav_torque_step_n_m,) * 3
     if not (quantization and q.enabled):
         steps = tuple(0.0 for _ in steps)
+    um, sm = scenario.uav_model, scenario.usv_model
+    if me.kind == "usv":
+        upper: tuple[float, ...] = (sm.surge_force_max_n, sm.yaw_moment_max_n_m)
+        lower = tuple(-x for x in upper)
+    else:
+        upper = (um.thrust_max_n, *um.torque_max_n_m)
+        lower = (um.thrust_min_n, *(-x for x in um.torque_max_n_m))
     a = scenario.avoidance
     km = scenario.known_model
     return VehicleSetup(
@@ -121,6 +131,9 @@ def vehicle_setup(scenario: Scenario, name: str, gains_name: str, controller: st
         attitude=AttitudeGains(gains.attitude_natural_frequency_rad_s, gains.attitude_damping_ratio,
                                gains.yaw_natural_frequency_rad_s, gains.max_tilt_rad),
         actuator_steps=steps,
+        actuator_lower=lower,
+        actuator_upper=upper,
+        anti_windup=gains.smc_anti_windup,
         position_step_m=q.neighbour_position_step_m,
         velocity_step_m_s=q.neighbour_velocity_step_m_s,
         broadcast_period_s=1.0 / scenario.communication.position_broadcast_rate_hz,

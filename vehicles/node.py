@@ -37,7 +37,11 @@ from vehicles.velocity_loop import VelocityLoop
 
 
 class VehicleNode:
-    """Modes: FORMATION follows the guidance law; HOLD keeps the controlled point
+    """Actuator commands are limited to the vehicle's own actuator limits (the
+    scenario's, as configured on a real autopilot); with ``smc_anti_windup`` the
+    velocity loop holds its integrals while a command does not fit.
+
+    Modes: FORMATION follows the guidance law; HOLD keeps the controlled point
     where it was when the hold began; STANDBY (or disarmed) sends zero actuator
     commands. MAV_CMD_DO_SET_MODE (custom mode = :class:`Mode`) and
     MAV_CMD_COMPONENT_ARM_DISARM are answered with COMMAND_ACK. A vehicle holds on its own (a failsafe,
@@ -106,6 +110,10 @@ class VehicleNode:
         raw, velocity_command, position, velocity = self.control(state, dt)
         if not self.armed or self.mode == Mode.STANDBY:
             raw = tuple(0.0 for _ in raw)
+        limited = tuple([min(hi, max(lo, v)) for v, lo, hi in zip(raw, self.setup.actuator_lower,
+                                                                  self.setup.actuator_upper)])
+        self.velocity_loop.saturated = self.setup.anti_windup and limited != raw
+        raw = limited
         quantized = quantize_all(raw, self.setup.actuator_steps)
         out: list[tuple[str, Message]] = [*acks,
             (self.actuator_key, ActuatorCommand(self.sysid, t, quantized)),

@@ -53,12 +53,15 @@ INTEGRAL_ERROR, MU_HAT, DISTURBANCE_ESTIMATE = 0, 1, 2
 @njit(cache=True)
 def adaptive_sliding_mode_step(state: np.ndarray, weights: np.ndarray, centres: np.ndarray, inv_width_sq: float,
                                gains: np.ndarray, velocity: float, command: float, command_rate: float,
-                               input_gain: float, dt_s: float) -> float:
-    """One step of eqs. (39), (46), (48)-(50); updates ``state`` and ``weights`` in place, returns tau."""
+                               input_gain: float, dt_s: float, integrate: bool) -> float:
+    """One step of eqs. (39), (46), (48)-(50); updates ``state`` and ``weights`` in place, returns tau.
+
+    ``integrate`` False holds the integral of the sliding surface (anti-windup
+    while the actuators are saturated: conditional integration)."""
     (c, l_gain, eta, boundary_layer, rho, varsigma, mu_gamma, _mu_initial, mu_min, mu_max,
      nn_gamma, nn_leakage) = gains
     e = velocity - command
-    integral = state[INTEGRAL_ERROR] + e * dt_s
+    integral = state[INTEGRAL_ERROR] + (e * dt_s if integrate else 0.0)
     state[INTEGRAL_ERROR] = integral
     s = c * integral + e
     n = centres.shape[0]
@@ -114,12 +117,13 @@ class AdaptiveQuantizedSlidingMode:
     def warm_up(self) -> None:
         """Run the kernel once on copies of the state (loads it from numba's cache)."""
         adaptive_sliding_mode_step(self.state.copy(), self.weights.copy(), self.features.centres,
-                                   self.features.inv_width_sq, self._packed, 0.0, 0.0, 0.0, 1.0, 0.0)
+                                   self.features.inv_width_sq, self._packed, 0.0, 0.0, 0.0, 1.0, 0.0, True)
 
-    def step(self, velocity: float, command: float, command_rate: float, input_gain: float, dt_s: float) -> float:
+    def step(self, velocity: float, command: float, command_rate: float, input_gain: float, dt_s: float,
+             integrate: bool = True) -> float:
         return adaptive_sliding_mode_step(self.state, self.weights, self.features.centres,
                                           self.features.inv_width_sq, self._packed, velocity, command,
-                                          command_rate, input_gain, dt_s)
+                                          command_rate, input_gain, dt_s, integrate)
 
 
 class BaselineSlidingMode:
@@ -134,7 +138,8 @@ class BaselineSlidingMode:
         self.disturbance_estimate = 0.0
         self.mu_hat = math.nan
 
-    def step(self, velocity: float, command: float, command_rate: float, input_gain: float, dt_s: float) -> float:
+    def step(self, velocity: float, command: float, command_rate: float, input_gain: float, dt_s: float,
+             integrate: bool = True) -> float:
         g = self.g
         s = velocity - command
         kappa = g.l_per_s * s + g.eta_m_s2 * switching(s, g.boundary_layer_m_s) - command_rate

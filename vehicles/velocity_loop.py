@@ -13,6 +13,7 @@ class VelocityLoop:
     def __init__(self, controller: str, gains: SlidingModeGains, features: RbfFeatures,
                  filter_time_constant_s: float) -> None:
         self._make = (controller, gains, features)
+        self.saturated = False
         self.reset()
         self.filter = CommandFilter(filter_time_constant_s)
         self.reference: tuple[float, float] = (0.0, 0.0)
@@ -29,10 +30,14 @@ class VelocityLoop:
 
     def step(self, velocity: tuple[float, float], command: tuple[float, float], input_gain: float,
              dt_s: float) -> tuple[float, float]:
-        """Virtual forces (N) along x and y for the measured horizontal velocity."""
+        """Virtual forces (N) along x and y for the measured horizontal velocity.
+
+        While :attr:`saturated` (the last output did not fit the actuators) the
+        integral terms are held: conditional-integration anti-windup."""
         (cx, cy), (rx, ry) = self.filter.step(command, dt_s)
         self.reference = (cx, cy)
+        integrate = not self.saturated
         return (
-            self.axes[0].step(velocity[0], cx, rx, input_gain, dt_s),
-            self.axes[1].step(velocity[1], cy, ry, input_gain, dt_s),
+            self.axes[0].step(velocity[0], cx, rx, input_gain, dt_s, integrate),
+            self.axes[1].step(velocity[1], cy, ry, input_gain, dt_s, integrate),
         )
