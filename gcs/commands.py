@@ -57,14 +57,20 @@ def run(args: argparse.Namespace) -> int:
                 if acks.wait(lambda pending, s=sysid: _acked(pending, s, command), args.timeout):
                     results[name] = next(m.result for m in acks.drain() if _matches(m, sysid, command))
                     break
+    return report(args.action, {name: None if r is None else RESULTS.get(r, str(r)) for name, r in results.items()},
+                  "accepted", args.fleet_id)
+
+
+def report(action: str, results: dict[str, str | None], success: str, fleet_id: str) -> int:
+    """Print one line per vehicle (None: no answer) and return the exit code."""
     for name, result in results.items():
-        print(f"{name:>8}: {args.action} {'no answer' if result is None else RESULTS.get(result, result)}")
+        print(f"{name:>8}: {action} {'no answer' if result is None else result}")
     if all(r is None for r in results.values()):
-        print(f"gcs: error: no vehicle of fleet {args.fleet_id!r} answered", file=sys.stderr)
+        print(f"gcs: error: no vehicle of fleet {fleet_id!r} answered", file=sys.stderr)
         return EXIT_UNREACHABLE
     if any(r is None for r in results.values()):
         return EXIT_UNREACHABLE
-    return 0 if all(r == 0 for r in results.values()) else EXIT_REJECTED
+    return 0 if all(r == success for r in results.values()) else EXIT_REJECTED
 
 
 def _matches(m: object, sysid: int, command: int) -> bool:

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 import time
 
 from pymavlink.dialects.v20 import common as mavlink2
@@ -21,7 +20,7 @@ from comms.runtime import ProcessBus
 from comms.wire import COMPONENT_ID
 from fleet.errors import FleetError
 from fleet.scenario import load_scenario
-from gcs.commands import EXIT_REJECTED, EXIT_UNREACHABLE, GCS_CLI_SYSID, targets
+from gcs.commands import GCS_CLI_SYSID, report, targets
 from gcs.fence_link import FenceTransfers
 
 
@@ -79,17 +78,9 @@ def run(args: argparse.Namespace) -> int:
         now = time.monotonic()
         first = {s: (m.clear(now) if args.op == "clear" else m.start(fence, radius_m, now)) for s, m in machines.items()}
         unreachable = _transfer(proc, args, machines, first)
-    results = {}
-    for name, sysid in chosen:
-        m = machines[sysid]
-        results[name] = ("no answer" if sysid in unreachable or m.result is None else result_name(m.result))
-        print(f"{name:>8}: {args.op} -> {results[name]}")
-    if all(r == "no answer" for r in results.values()):
-        print(f"gcs: error: no vehicle of fleet {args.fleet_id!r} answered", file=sys.stderr)
-        return EXIT_UNREACHABLE
-    if any(r == "no answer" for r in results.values()):
-        return EXIT_UNREACHABLE
-    return 0 if all(r == "MAV_MISSION_ACCEPTED" for r in results.values()) else EXIT_REJECTED
+    results = {name: None if sysid in unreachable or machines[sysid].result is None
+               else result_name(machines[sysid].result) for name, sysid in chosen}
+    return report(f"{args.op} ->", results, "MAV_MISSION_ACCEPTED", args.fleet_id)
 
 
 def finite(text: str) -> float:

@@ -58,6 +58,11 @@ class SimVehicle:
         self.command = self.limits.clamp(command)
         self._command_array = np.array(self.command, dtype=np.float64)
 
+    def warm_up(self, t_s: float) -> None:
+        """Run the stepper once on a copy of the state (loads it from numba's cache)."""
+        w = self.disturbance(t_s)
+        self.stepper(t_s, self.state.copy(), self._command_array, w, w, w, self.packed_params, 0.0)
+
     def advance(self, t_s: float, dt_s: float) -> None:
         """One RK4 step with the held command and the disturbance sampled where RK4 needs it."""
         w = self.disturbance
@@ -81,8 +86,7 @@ class Physics:
     def warm_up(self) -> None:
         """Load the compiled kernels (from numba's cache) before the clock starts."""
         for v in self.vehicles.values():
-            w = v.disturbance(self.time_s)
-            v.stepper(self.time_s, v.state.copy(), v._command_array, w, w, w, v.packed_params, 0.0)
+            v.warm_up(self.time_s)
 
     def subscriptions(self) -> list[str]:
         return [keys.every_vehicle(self.fleet_id, keys.ACTUATOR)]
