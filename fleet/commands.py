@@ -12,7 +12,7 @@ from fleet.build import RunOptions
 from fleet.output import prepare_folder, write_json_atomic, write_pictures, write_trajectory
 from fleet.progress import ProgressBar
 from fleet.run import RunResult, run_in_memory
-from fleet.scenario import GAIN_SET_NAMES, load_scenario
+from fleet.scenario import GAIN_SET_NAMES, Scenario, load_scenario
 from vehicles.velocity_loop import CONTROLLERS
 
 
@@ -65,20 +65,23 @@ def _options(args: argparse.Namespace, controller: str) -> RunOptions:
     return RunOptions(gains=args.gains, controller=controller, quantization=not args.no_quantization, seed=args.seed)
 
 
-def _run(args: argparse.Namespace, controller: str, label: str) -> RunResult:
-    scenario = load_scenario(args.scenario)
-    with ProgressBar(f"{scenario.name} {label}") as bar:
+def _run(args: argparse.Namespace, scenario: Scenario, controller: str) -> RunResult:
+    with ProgressBar(f"{scenario.name} {controller}") as bar:
         return run_in_memory(scenario, _options(args, controller), args.duration, progress=bar.update)
+
+
+def _write_run_folder(args: argparse.Namespace, out: Path, scenario: Scenario, result: RunResult) -> None:
+    """trajectory.npz, metrics.json, the figures and the recording, and the summary."""
+    write_trajectory(out / "trajectory.npz", result.trajectory)
+    write_json_atomic(out / "metrics.json", result.metrics)
+    pictures = [] if args.no_figures else write_pictures(out, result.trajectory, scenario.report.first_figure_number)
+    print_summary(result, out, pictures)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     out = prepare_folder(args.out)
-    result = _run(args, args.controller, args.controller)
-    write_trajectory(out / "trajectory.npz", result.trajectory)
-    write_json_atomic(out / "metrics.json", result.metrics)
-    pictures = [] if args.no_figures else write_pictures(out, result.trajectory, scenario.report.first_figure_number)
-    print_summary(result, out, pictures)
+    _write_run_folder(args, out, scenario, _run(args, scenario, args.controller))
     return 0
 
 
@@ -95,10 +98,7 @@ def cmd_up(args: argparse.Namespace) -> int:
           f"--mode client --connect {args.listen}", file=sys.stderr)
     result = run_distributed(args.scenario, options, args.duration, out, realtime=args.realtime, speed=args.speed,
                              endpoint=args.listen)
-    write_trajectory(out / "trajectory.npz", result.trajectory)
-    write_json_atomic(out / "metrics.json", result.metrics)
-    pictures = [] if args.no_figures else write_pictures(out, result.trajectory, scenario.report.first_figure_number)
-    print_summary(result, out, pictures)
+    _write_run_folder(args, out, scenario, result)
     print(f"tlog:       {out / 'fleet.tlog'} ({result.metrics['tlog_frames']} frames)")
     return 0
 
@@ -111,7 +111,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     results = {}
     for controller in CONTROLLERS:
         sub = prepare_folder(out / controller)
-        result = _run(args, controller, controller)
+        result = _run(args, scenario, controller)
         write_trajectory(sub / "trajectory.npz", result.trajectory)
         write_json_atomic(sub / "metrics.json", result.metrics)
         results[controller] = result

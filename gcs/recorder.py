@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from comms import keys
+from comms.frames import hand_point_kinematics
 from comms.messages import ControllerTelemetry, Message, UavStateMsg, UsvStateMsg
 from gcs.leader import LeaderTrajectory
 
@@ -61,11 +62,9 @@ class Recorder:
 
     def _pose(self, st: Message | None) -> tuple:
         if isinstance(st, UsvStateMsg):
-            c, s = math.cos(st.yaw_rad), math.sin(st.yaw_rad)
-            L = self.hand_point_distance_m
-            lr = L * st.yaw_rate_rad_s
-            return (st.x_m + L * c, st.y_m + L * s, 0.0, st.x_m, st.y_m, st.yaw_rad,
-                    st.surge_m_s * c - (st.sway_m_s + lr) * s, st.surge_m_s * s + (st.sway_m_s + lr) * c)
+            px, py, vx, vy = hand_point_kinematics(st.x_m, st.y_m, st.yaw_rad, st.surge_m_s, st.sway_m_s,
+                                                   st.yaw_rate_rad_s, self.hand_point_distance_m)
+            return (px, py, 0.0, st.x_m, st.y_m, st.yaw_rad, vx, vy)
         if isinstance(st, UavStateMsg):
             x, y, z = st.position_m
             return (x, y, z, x, y, st.attitude_rad[2], st.velocity_m_s[0], st.velocity_m_s[1])

@@ -10,18 +10,9 @@ from __future__ import annotations
 
 import math
 
+from comms.frames import hand_point_kinematics
 
-def hand_point_kinematics(x_m: float, y_m: float, yaw_rad: float, surge_m_s: float, sway_m_s: float,
-                          yaw_rate_rad_s: float, distance_m: float) -> tuple[float, float, float, float]:
-    """(p_x, p_y, p_x', p_y') of the hand point in the earth frame."""
-    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
-    lr = distance_m * yaw_rate_rad_s
-    return (
-        x_m + distance_m * c,
-        y_m + distance_m * s,
-        surge_m_s * c - (sway_m_s + lr) * s,
-        surge_m_s * s + (sway_m_s + lr) * c,
-    )
+__all__ = ["hand_point_kinematics", "hand_point_to_actuators", "actuators_to_hand_point"]
 
 
 def hand_point_to_actuators(force_x_n: float, force_y_n: float, yaw_rad: float, surge_mass_kg: float,
