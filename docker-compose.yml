@@ -8,7 +8,10 @@
 # Docker networks carry no UDP multicast: multicast scouting is off and every client connects
 # to tcp/zenoh-router:7447 explicitly (the router also listens on 127.0.0.1:7447 of the host).
 # Not a service yet: the launcher's recorder (run folder and fleet.tlog); use `fleet up` to record.
+# MAVLink 2 signing on: every fleet service reads FLEET_SIGNING_KEY from ./docker/signing.env (git ignores it);
+# make it once with `python -m comms.signing_key keygen docker/signing.env --env`; tools on the host need the same key.
 #
+#     python -m comms.signing_key keygen docker/signing.env --env
 #     docker compose up --build --exit-code-from physics   # stops every service when the physics ends
 name: "uavusv-fleet-case1"
 services:
@@ -60,6 +63,8 @@ services:
       - "client"
       - "--connect"
       - "tcp/zenoh-router:7447"
+    env_file:
+      - "./docker/signing.env"
     depends_on:
       zenoh-router:
         condition: "service_healthy"
@@ -91,6 +96,8 @@ services:
       - "client"
       - "--connect"
       - "tcp/zenoh-router:7447"
+    env_file:
+      - "./docker/signing.env"
     depends_on:
       zenoh-router:
         condition: "service_healthy"
@@ -122,6 +129,8 @@ services:
       - "client"
       - "--connect"
       - "tcp/zenoh-router:7447"
+    env_file:
+      - "./docker/signing.env"
     depends_on:
       zenoh-router:
         condition: "service_healthy"
@@ -153,6 +162,8 @@ services:
       - "client"
       - "--connect"
       - "tcp/zenoh-router:7447"
+    env_file:
+      - "./docker/signing.env"
     depends_on:
       zenoh-router:
         condition: "service_healthy"
@@ -184,6 +195,8 @@ services:
       - "client"
       - "--connect"
       - "tcp/zenoh-router:7447"
+    env_file:
+      - "./docker/signing.env"
     depends_on:
       zenoh-router:
         condition: "service_healthy"
@@ -215,6 +228,8 @@ services:
       - "client"
       - "--connect"
       - "tcp/zenoh-router:7447"
+    env_file:
+      - "./docker/signing.env"
     depends_on:
       zenoh-router:
         condition: "service_healthy"
@@ -239,6 +254,8 @@ services:
       - "client"
       - "--connect"
       - "tcp/zenoh-router:7447"
+    env_file:
+      - "./docker/signing.env"
     depends_on:
       zenoh-router:
         condition: "service_healthy"

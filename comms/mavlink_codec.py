@@ -32,6 +32,13 @@ a vehicle can bind its own once for everything it hears
 (``functools.partial(codec.decode, sysid=3, state_type=UsvStateMsg)``); a
 receiver of several vehicles' states (the recorder) takes them from each key.
 
+Signing. A codec given a :class:`comms.signing.Signer` signs every frame it
+makes (the MAVLink 2 signed flag, then the 13-byte signature block after the
+CRC); without one it makes unsigned frames. Decoding reads signed and unsigned
+frames alike and does not check signatures: that is the receiver's
+:class:`comms.signing.Verifier`, before decoding (comms.wire does both).
+``frame_size`` is the unsigned size; add ``SIGNATURE_LEN`` when the link signs.
+
 Sequence numbers are kept per frame source system, so a codec that encodes for
 several vehicles (the in-memory bus) numbers each one's frames as its own node
 would.
@@ -60,6 +67,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from comms.mavlink_frames import FROM_WIRE, TO_WIRE, CodecError, Wire, valid_id
 from comms.messages import Message, ObstacleSet, UavStateMsg, UsvStateMsg
+from comms.signing import SIGNATURE_LEN, Signer
 
 __all__ = [
     "CodecError",
@@ -115,11 +123,20 @@ def _checksum(data: bytes, crc_extra: bytes) -> int:
     return crc.crc
 
 
-def _frame(wire: Wire, payload: bytes, seq: int, sysid: int, compid: int) -> bytes:
+def _frame(wire: Wire, payload: bytes, seq: int, sysid: int, compid: int, signer: Signer | None) -> bytes:
     payload = payload.rstrip(b"\x00") or b"\x00"  # MAVLink 2 drops trailing zeros, keeps one byte
-    header = _HEADER.pack(MAGIC_V2, len(payload), 0, 0, seq, sysid, compid, wire.msgid & 0xFFFF, wire.msgid >> 16)
+    flags = mavlink2.MAVLINK_IFLAG_SIGNED if signer is not None else 0
+    header = _HEADER.pack(MAGIC_V2, len(payload), flags, 0, seq, sysid, compid, wire.msgid & 0xFFFF, wire.msgid >> 16)
     body = header[1:] + payload
-    return header[:1] + body + _CHECKSUM.pack(_checksum(body, wire.crc_extra))
+    frame = header[:1] + body + _CHECKSUM.pack(_checksum(body, wire.crc_extra))
+    return frame if signer is None else frame + signer.block(frame)
+
+
+def _signed(frame: bytes, crc_extra: int, signer: Signer) -> bytes:
+    """An unsigned frame made signed: the flag set, the CRC computed again, the signature appended."""
+    body = frame[1:2] + bytes((frame[2] | mavlink2.MAVLINK_IFLAG_SIGNED,)) + frame[3:-2]
+    signed = frame[:1] + body + _CHECKSUM.pack(_checksum(body, bytes((crc_extra,))))
+    return signed + signer.block(signed)
 
 
 def _unframe(frame: Any) -> tuple[Any, int, int, int, int, tuple]:
@@ -133,11 +150,10 @@ def _unframe(frame: Any) -> tuple[Any, int, int, int, int, tuple]:
     if frame[0] != MAGIC_V2:
         raise CodecError(f"not a MAVLink 2 frame: first byte 0x{frame[0]:02x}, expected 0xfd")
     mlen, incompat = frame[1], frame[2]
-    if incompat & mavlink2.MAVLINK_IFLAG_SIGNED:
-        raise CodecError("signed frames are not supported")
-    if incompat:
+    if incompat & ~mavlink2.MAVLINK_IFLAG_SIGNED:
         raise CodecError(f"unknown incompatibility flags 0x{incompat:02x}")
-    expected = HEADER_LEN + mlen + CHECKSUM_LEN
+    signature = SIGNATURE_LEN if incompat else 0
+    expected = HEADER_LEN + mlen + CHECKSUM_LEN + signature
     if n < expected:
         raise CodecError(f"truncated frame: {n} bytes, its header announces {expected}")
     if n > expected:
@@ -146,12 +162,13 @@ def _unframe(frame: Any) -> tuple[Any, int, int, int, int, tuple]:
     cls = mavlink2.mavlink_map.get(msgid)
     if cls is None:
         raise CodecError(f"unknown message id {msgid}")
-    if frame[n - 2] | frame[n - 1] << 8 != _checksum(frame[1:n - 2], bytes((cls.crc_extra,))):
+    end = n - signature  # one past the CRC
+    if frame[end - 2] | frame[end - 1] << 8 != _checksum(frame[1:end - 2], bytes((cls.crc_extra,))):
         raise CodecError(f"bad CRC in a {cls.msgname} frame")
     layout = cls.unpacker
     if mlen > layout.size:
         raise CodecError(f"{cls.msgname} payload of {mlen} bytes, longer than its {layout.size}")
-    payload = frame[HEADER_LEN:n - 2]
+    payload = frame[HEADER_LEN:end - 2]
     if mlen < layout.size:
         payload += bytes(layout.size - mlen)
     return cls, frame[4], frame[5], frame[6], mlen, layout.unpack(payload)
@@ -201,12 +218,13 @@ class MavlinkCodec:
 
     Every frame returned by :meth:`encode`, :meth:`encode_mavlink` or
     :meth:`heartbeat` takes the next sequence number of its source system,
-    mod 256. Not thread-safe.
+    mod 256, and is signed by ``signer`` when one is given. Not thread-safe.
     """
 
-    def __init__(self, source_system: int, source_component: int) -> None:
+    def __init__(self, source_system: int, source_component: int, signer: Signer | None = None) -> None:
         self.source_system = valid_id(source_system, "source_system")
         self.source_component = valid_id(source_component, "source_component")
+        self.signer = signer
         self._sequences: dict[int, int] = {}
         self._mav = mavlink2.MAVLink(None, srcSystem=self.source_system, srcComponent=self.source_component)
 
@@ -223,7 +241,7 @@ class MavlinkCodec:
         """One MAVLink 2 frame of ``message``; CodecError for a message it cannot carry."""
         wire, src, values = _wire_values(self.source_system, message)
         payload = _payload(wire, values, message)
-        return _frame(wire, payload, self._take_sequence(src), src, self.source_component)
+        return _frame(wire, payload, self._take_sequence(src), src, self.source_component, self.signer)
 
     def decode(self, frame: bytes, *, sysid: int | None = None,
                state_type: type[UsvStateMsg] | type[UavStateMsg] | None = None) -> Message:
@@ -253,7 +271,8 @@ class MavlinkCodec:
         return _message(wire.msgid, values, src, getattr(message, "sysid", None), type(message))
 
     def frame_size(self, message: Message) -> int:
-        """Length in bytes of the frame :meth:`encode` would return; takes no sequence number."""
+        """Length in bytes of the unsigned frame of ``message`` (add SIGNATURE_LEN when signed); takes no
+        sequence number."""
         wire, _, values = _wire_values(self.source_system, message)
         payload = _payload(wire, values, message).rstrip(b"\x00") or b"\x00"
         return HEADER_LEN + len(payload) + CHECKSUM_LEN
@@ -266,7 +285,7 @@ class MavlinkCodec:
         except (mavlink2.MAVError, *_CONVERSION_ERRORS) as exc:
             raise CodecError(f"cannot encode {msg!r}: {exc}") from exc
         self._take_sequence(self.source_system)
-        return frame
+        return frame if self.signer is None else _signed(frame, msg.crc_extra, self.signer)
 
     def heartbeat(self, mav_type: int, system_status: int, custom_mode: int, *,
                   autopilot: int = mavlink2.MAV_AUTOPILOT_GENERIC,

@@ -7,6 +7,8 @@ Every process of the distributed fleet takes the same flags::
     --listen ENDPOINT             repeatable, e.g. tcp/0.0.0.0:7447
     --config FILE                 a standard Zenoh json5 configuration file
     --multicast-scouting / --no-multicast-scouting   default off
+    --signing / --no-signing      MAVLink 2 signing, default on (comms.signing_key says where the key comes from)
+    --signing-key-file FILE       the fleet's signing key
 
 :func:`zenoh_config` starts from the file when one is given and lays the flags
 given on the command line over it. ``--mode`` and ``--multicast-scouting``
@@ -53,8 +55,9 @@ class NetworkOpenError(ConnectionError):
     """The Zenoh session could not be opened (port in use, no router reachable, ...)."""
 
 
-def add_network_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add the Zenoh network flags (see the module docstring) to ``parser``."""
+def add_network_arguments(parser: argparse.ArgumentParser, *, signing: bool = True) -> None:
+    """Add the Zenoh network flags (see the module docstring) to ``parser``; the signing
+    flags too unless ``signing`` is False (a process that sends no MAVLink, the router)."""
     group = parser.add_argument_group("Zenoh network")
     group.add_argument(
         "--mode", choices=MODES, default=None,
@@ -76,6 +79,17 @@ def add_network_arguments(parser: argparse.ArgumentParser) -> None:
         "--multicast-scouting", action=argparse.BooleanOptionalAction, default=None,
         help="discover peers and routers by UDP multicast (default: off, or as --config sets it)",
     )
+    if signing:
+        sign = parser.add_argument_group("MAVLink 2 signing")
+        sign.add_argument(
+            "--signing", action=argparse.BooleanOptionalAction, default=True,
+            help="sign every frame sent and refuse unsigned or wrongly signed frames (default: on)",
+        )
+        sign.add_argument(
+            "--signing-key-file", metavar="FILE", default=None,
+            help="file holding the fleet's key as 64 hex digits (default: $FLEET_SIGNING_KEY_FILE, "
+                 "else $FLEET_SIGNING_KEY)",
+        )
 
 
 def zenoh_config(args: argparse.Namespace) -> zenoh.Config:

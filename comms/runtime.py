@@ -1,5 +1,6 @@
-"""What every fleet process shares: its Zenoh session and bus, its heartbeat,
-and a clean stop on SIGINT/SIGTERM.
+"""What every fleet process shares: its Zenoh session and bus, its MAVLink 2
+signing (the key of its ``--signing`` flags, see comms.signing_key), its
+heartbeat, and a clean stop on SIGINT/SIGTERM.
 
 Each process's ``main`` parses its flags (with :func:`comms.network.add_network_arguments`),
 opens a :class:`ProcessBus` and runs its loop until :attr:`ProcessBus.stopping`.
@@ -15,6 +16,7 @@ from collections.abc import Mapping
 
 from comms import keys
 from comms.network import open_session, zenoh_config
+from comms.signing_key import signing_key
 from comms.wire import FleetWire, HeartbeatMsg
 from comms.zenoh_bus import ZenohBus
 
@@ -46,7 +48,7 @@ class ProcessBus:
         self.system_status = MAV_STATE_STANDBY
         self.custom_mode = 0
         self.stopping = threading.Event()
-        self.wire = FleetWire(source_system, vehicle_kinds)
+        self.wire = FleetWire(source_system, vehicle_kinds, signing_key(args))
         self.session = open_session(zenoh_config(args))
         self.bus = ZenohBus(self.session, self.wire.encode, self.wire.decode)
         self._heartbeat_key = keys.vehicle_key(fleet_id, source_system, keys.HEARTBEAT)
@@ -64,6 +66,10 @@ class ProcessBus:
             self._last_heartbeat = now
             self.bus.publish(self._heartbeat_key,
                              HeartbeatMsg(self.sysid, self.mav_type, self.system_status, self.custom_mode))
+
+    def signing_report(self) -> dict:
+        """Whether this process signs, and the frames its verifier refused per reason."""
+        return {"enabled": self.wire.signed, "rejected": self.wire.rejections()}
 
     def close(self) -> None:
         self.bus.close()

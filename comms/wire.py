@@ -6,12 +6,20 @@ the key does, and the scenario says whether that vehicle is a USV or a UAV.
 The fence travels fleet-wide as one payload: a MISSION_COUNT followed by its
 MISSION_ITEM_INT circular exclusion zones (the snapshot the GCS streams; the
 acknowledged mission-protocol upload is a separate exchange).
+
+Signing (docs/security.md). A wire given the fleet's key signs every frame it
+encodes, with its source system as the link id (one link per process: every
+process has its own sysid), and :meth:`FleetWire.decode` first puts every frame
+of a payload through the :class:`comms.signing.Verifier` with the key as the
+channel: a frame it refuses raises :class:`comms.signing.SignatureRejected`
+(a CodecError), which the Zenoh bus counts as ``signature_rejected``. Without
+a key the wire sends unsigned frames and reads signed ones unchecked.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 from pymavlink.dialects.v20 import common as mavlink2
 
@@ -26,6 +34,10 @@ from comms.mavlink_codec import (
     frame_header,
 )
 from comms.messages import CommandAck, Message, ObstacleSet, UavStateMsg, UsvStateMsg, VehicleCommand
+from comms.signing import REASONS, SIGNATURE_LEN, Signer, Verifier
+
+if TYPE_CHECKING:
+    from comms.signing_key import SigningKey
 
 PHYSICS_SYSID = 250
 GCS_SYSID = 255
@@ -34,8 +46,7 @@ COMPONENT_ID = mavlink2.MAV_COMP_ID_AUTOPILOT1
 FENCE_RADIUS_M = 1.0
 
 _HEADER_AND_CRC = 12  # MAVLink 2: 10 header bytes + 2 CRC bytes around the payload
-_SIGNATURE = 13
-_SIGNED_FLAG = 0x01
+_SIGNED_FLAG = mavlink2.MAVLINK_IFLAG_SIGNED
 
 
 class HeartbeatMsg(NamedTuple):
@@ -51,12 +62,42 @@ STATE_TYPES = {"usv": UsvStateMsg, "uav": UavStateMsg}
 
 
 class FleetWire:
-    """Encode and decode for one process (its MAVLink source system)."""
+    """Encode and decode for one process (its MAVLink source system), signed when given a key."""
 
-    def __init__(self, source_system: int, vehicle_kinds: Mapping[int, str]) -> None:
-        self.codec = MavlinkCodec(source_system, COMPONENT_ID)
+    def __init__(self, source_system: int, vehicle_kinds: Mapping[int, str], key: SigningKey | None = None) -> None:
+        self.key_id = key.key_id if key is not None else None
+        self._verifier = Verifier(key.secret) if key is not None else None
+        signer = Signer(key.secret, link_id=source_system) if key is not None else None
+        self.codec = MavlinkCodec(source_system, COMPONENT_ID, signer)
         self._state_types = {sysid: STATE_TYPES[kind] for sysid, kind in vehicle_kinds.items()}
         self._parser = mavlink2.MAVLink(None)
+
+    @property
+    def signed(self) -> bool:
+        """True when this wire signs what it sends and verifies what it reads."""
+        return self._verifier is not None
+
+    def frame_size(self, message: Message) -> int:
+        """Bytes of the frame that carries ``message``, the signature included when the wire signs."""
+        return self.codec.frame_size(message) + (SIGNATURE_LEN if self.signed else 0)
+
+    def rejections(self) -> dict[str, int]:
+        """Frames the verifier refused, per reason (all 0 without signing)."""
+        return self._verifier.rejected() if self._verifier is not None else dict.fromkeys(REASONS, 0)
+
+    def verify(self, payload: bytes, key: str) -> bytes:
+        """``payload`` when each of its frames passes the signing policy on ``key`` (no-op without a key).
+
+        SignatureRejected for a refused frame, CodecError for one that cannot be split out.
+        """
+        if self._verifier is None:
+            return payload
+        if _one_frame(payload):
+            self._verifier.check(payload, key)
+        else:
+            for frame in split_frames(payload):
+                self._verifier.check(frame, key)
+        return payload
 
     def encode(self, message: Message | HeartbeatMsg) -> bytes:
         if isinstance(message, ObstacleSet):
@@ -81,7 +122,11 @@ class FleetWire:
         return carried
 
     def decode(self, payload: bytes, key: str) -> Message | HeartbeatMsg:
-        """The message on ``key``; CodecError (a ValueError) for anything unreadable."""
+        """The message on ``key``, verified; SignatureRejected or CodecError (ValueErrors) otherwise."""
+        return self.decode_verified(self.verify(payload, key), key)
+
+    def decode_verified(self, payload: bytes, key: str) -> Message | HeartbeatMsg:
+        """The message on ``key`` of a payload :meth:`verify` has passed; CodecError for anything unreadable."""
         try:
             _, sender, stream = keys.parse_key(key)
         except ValueError as exc:
@@ -137,6 +182,12 @@ class FleetWire:
         return ObstacleSet(0.0, centres_from_fence_items(messages[1:]))
 
 
+def _one_frame(payload: bytes) -> bool:
+    """Whether ``payload`` is as long as the one frame its first header announces."""
+    return len(payload) >= 3 and len(payload) == (
+        _HEADER_AND_CRC + payload[1] + (SIGNATURE_LEN if payload[2] & _SIGNED_FLAG else 0))
+
+
 def split_frames(payload: bytes) -> list[bytes]:
     """The MAVLink 2 frames of a payload that holds one or several, each checked."""
     frames = []
@@ -146,7 +197,7 @@ def split_frames(payload: bytes) -> list[bytes]:
             raise CodecError("fence payload ends inside a frame header")
         length = _HEADER_AND_CRC + payload[offset + 1]
         if payload[offset + 2] & _SIGNED_FLAG:
-            length += _SIGNATURE
+            length += SIGNATURE_LEN
         frame = payload[offset:offset + length]
         frame_header(frame)  # checks the magic byte, the length and the CRC
         frames.append(frame)

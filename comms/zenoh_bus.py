@@ -26,8 +26,11 @@ Counters, per concrete key, on both sides (``ZenohBus.counters()``):
 ``messages_sent`` / ``bytes_sent`` for every ``publish``;
 ``messages_received`` / ``bytes_received`` for every payload a subscription
 of this bus received, readable or not (a payload matching two subscriptions
-counts twice); ``decode_errors`` for those dropped because ``decode`` failed.
-So ``messages_received - decode_errors`` is what the drains return.
+counts twice); ``decode_errors`` for those dropped because ``decode`` failed;
+``signature_rejected`` for those dropped because ``decode`` raised
+:class:`comms.signing.SignatureRejected` (the signing policy refused them).
+So ``messages_received - decode_errors - signature_rejected`` is what the
+drains return.
 
 Lifecycle: zenoh-python serves each Python callback from a non-daemon thread
 that ends only when its subscriber (or matching listener) is undeclared or the
@@ -52,14 +55,17 @@ from typing import Any, Generic, TypeVar
 import zenoh
 import zenoh.handlers
 
+from comms.signing import SignatureRejected
+
 __all__ = ["ZenohBus", "ZenohSubscription", "COUNTER_NAMES"]
 
 M = TypeVar("M")
 
 log = logging.getLogger(__name__)
 
-COUNTER_NAMES = ("messages_sent", "bytes_sent", "messages_received", "bytes_received", "decode_errors")
-_SENT, _BYTES_SENT, _RECEIVED, _BYTES_RECEIVED, _DECODE_ERRORS = range(len(COUNTER_NAMES))
+COUNTER_NAMES = ("messages_sent", "bytes_sent", "messages_received", "bytes_received", "decode_errors",
+                 "signature_rejected")
+_SENT, _BYTES_SENT, _RECEIVED, _BYTES_RECEIVED, _DECODE_ERRORS, _SIGNATURE_REJECTED = range(len(COUNTER_NAMES))
 
 
 _live_buses: weakref.WeakSet[ZenohBus[Any]] = weakref.WeakSet()
@@ -175,6 +181,10 @@ class ZenohSubscription(Generic[M]):
             key = str(sample.key_expr)
             try:
                 message = self._decode(raw, key)
+            except SignatureRejected as exc:
+                self._bus._count_received(key, len(raw), decoded=False, rejected=True)
+                log.debug("%s: refused a payload of %d bytes: %s", key, len(raw), exc)
+                return
             except ValueError as exc:
                 self._bus._count_received(key, len(raw), decoded=False)
                 log.debug("%s: dropped an unreadable payload of %d bytes: %s", key, len(raw), exc)
@@ -365,12 +375,14 @@ class ZenohBus(Generic[M]):
                 self._publishers[key] = publisher
             return publisher
 
-    def _count_received(self, key: str, size: int, *, decoded: bool) -> None:
+    def _count_received(self, key: str, size: int, *, decoded: bool, rejected: bool = False) -> None:
         with self._lock:
             c = self._counters.get(key)
             if c is None:
                 c = self._counters[key] = [0] * len(COUNTER_NAMES)
             c[_RECEIVED] += 1
             c[_BYTES_RECEIVED] += size
-            if not decoded:
+            if rejected:
+                c[_SIGNATURE_REJECTED] += 1
+            elif not decoded:
                 c[_DECODE_ERRORS] += 1

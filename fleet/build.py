@@ -23,6 +23,7 @@ class RunOptions:
     seed: int = 0
     fleet_id: str = "demo"
     wire_fidelity: bool = False
+    signing: bool = True  # distributed runs: MAVLink 2 signing on every link (docs/security.md)
 
 
 def physics_for(s: Scenario, options: RunOptions) -> Physics:

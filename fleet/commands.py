@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from fleet.build import RunOptions
+from fleet.errors import FleetError
 from fleet.output import prepare_folder, write_json_atomic, write_pictures, write_trajectory
 from fleet.progress import ProgressBar
 from fleet.run import RunResult, run_in_memory
@@ -36,6 +37,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     up.add_argument("--fleet-id", default=None, help="fleet id in the key expressions (default: a fresh one)")
     up.add_argument("--listen", default="tcp/127.0.0.1:7447", metavar="ENDPOINT",
                     help="where the fleet's Zenoh router listens, for gcs and other tools (default: %(default)s)")
+    up.add_argument("--signing", action=argparse.BooleanOptionalAction, default=True,
+                    help="MAVLink 2 signing on every link (default: on; --no-signing for tools that cannot sign)")
+    up.add_argument("--signing-key-file", type=Path, default=None, metavar="FILE",
+                    help="the fleet's key, 64 hex digits (default: $FLEET_SIGNING_KEY_FILE, $FLEET_SIGNING_KEY, "
+                         "else a fresh key in the run folder, removed at the end)")
     up.set_defaults(handler=cmd_up)
 
 
@@ -86,18 +92,25 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_up(args: argparse.Namespace) -> int:
+    from comms.signing_key import SigningConfigError
+    from fleet.fleet_signing import fleet_key
     from fleet.up import run_distributed
 
     scenario = load_scenario(args.scenario)
     out = prepare_folder(args.out)
     fleet_id = args.fleet_id or f"up{os.getpid()}"
     options = RunOptions(gains=args.gains, controller=args.controller, quantization=not args.no_quantization,
-                         seed=args.seed, fleet_id=fleet_id)
+                         seed=args.seed, fleet_id=fleet_id, signing=args.signing)
+    try:
+        signing = fleet_key(args.signing, out, args.signing_key_file)
+    except SigningConfigError as exc:
+        raise FleetError(str(exc)) from None
     print(f"fleet {fleet_id}: starting physics, {len(scenario.vehicles)} vehicles and the GCS", file=sys.stderr)
     print(f"fleet {fleet_id}: router on {args.listen}; e.g. gcs status {args.scenario} --fleet-id {fleet_id} "
           f"--mode client --connect {args.listen}", file=sys.stderr)
+    print(f"fleet {fleet_id}: {signing.describe()}", file=sys.stderr)
     result = run_distributed(args.scenario, options, args.duration, out, realtime=args.realtime, speed=args.speed,
-                             endpoint=args.listen)
+                             endpoint=args.listen, signing=signing)
     _write_run_folder(args, out, scenario, result)
     print(f"tlog:       {out / 'fleet.tlog'} ({result.metrics['tlog_frames']} frames)")
     return 0

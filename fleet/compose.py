@@ -9,6 +9,13 @@ the launcher's own ``python -m`` argv as its command, a client of the
 no UDP multicast, so every endpoint is explicit). ``tests/test_compose.py``
 fails when the committed ``docker-compose.yml`` differs from what this module
 renders, so a change to the topology must be regenerated.
+
+Signing is on: every fleet service reads ``FLEET_SIGNING_KEY`` from the env
+file ``docker/signing.env`` (kept out of git; make it with
+``python -m comms.signing_key keygen docker/signing.env --env``). An env file
+rather than a compose secret because compose mounts a file secret with the
+host file's owner and mode, which the image's user (uid 10001) cannot read
+from a 0600 file. ``--no-signing`` renders a fleet that does not sign.
 """
 
 from __future__ import annotations
@@ -38,6 +45,8 @@ ROUTER_CONFIG_IN_CONTAINER = "/fleet/zenoh-router.json5"
 SCENARIO_IN_CONTAINER = "/fleet/scenario.toml"
 IMAGE = "uavusv-fleet:local"
 COMPOSE_FLEET_ID = "compose"
+SIGNING_ENV_FILE = "./docker/signing.env"
+SIGNING_KEYGEN = f"python -m comms.signing_key keygen {SIGNING_ENV_FILE.removeprefix('./')} --env"
 
 _HEALTHCHECK = f"import socket; socket.create_connection(('127.0.0.1', {ROUTER_PORT}), 1).close()"
 
@@ -58,10 +67,12 @@ def compose_document(scenario_path_in_container: str, scenario: Scenario, option
         "healthcheck": {"test": ["CMD", "python", "-c", _HEALTHCHECK], "interval": "1s", "timeout": "2s",
                         "retries": 30},
     }}
+    signing = {"env_file": [SIGNING_ENV_FILE]} if options.signing else {}
     for p in fleet_processes(scenario_path_in_container, scenario, options, duration_s, router_endpoint):
         services[p.name] = {
             **common,
             "command": ["python", "-m", *p.argv],
+            **signing,
             "depends_on": {ROUTER_SERVICE: {"condition": "service_healthy"}},
             "volumes": [f"{host}:{scenario_path_in_container}:ro"],
             "stop_signal": "SIGINT",
@@ -89,7 +100,12 @@ def render_compose(scenario_path_in_container: str, scenario: Scenario, options:
         "# Docker networks carry no UDP multicast: multicast scouting is off and every client connects",
         f"# to {ROUTER_ENDPOINT} explicitly (the router also listens on 127.0.0.1:{ROUTER_PORT} of the host).",
         "# Not a service yet: the launcher's recorder (run folder and fleet.tlog); use `fleet up` to record.",
+        *(["# MAVLink 2 signing on: every fleet service reads FLEET_SIGNING_KEY from " + SIGNING_ENV_FILE
+            + " (git ignores it);",
+            f"# make it once with `{SIGNING_KEYGEN}`; tools on the host need the same key."]
+          if options.signing else ["# MAVLink 2 signing off (--no-signing): frames go unsigned and are read unchecked."]),
         "#",
+        *(["#     " + SIGNING_KEYGEN] if options.signing else []),
         "#     docker compose up --build --exit-code-from physics   # stops every service when the physics ends",
     ]
     return "\n".join(header) + "\n" + "\n".join(_yaml_lines(doc, 0)) + "\n"
@@ -146,7 +162,7 @@ def router_main(argv: list[str] | None = None) -> int:
     """A Zenoh router until SIGINT or SIGTERM: listens on tcp/0.0.0.0:7447 unless told otherwise."""
     parser = argparse.ArgumentParser(prog="python -m fleet.compose --router",
                                      description="The fleet's Zenoh router (multicast scouting off by default).")
-    add_network_arguments(parser)
+    add_network_arguments(parser, signing=False)
     args = parser.parse_args(argv)
     if args.mode not in (None, "router"):
         parser.error(f"--mode {args.mode}: the router runs in router mode")
@@ -187,6 +203,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-quantization", action="store_true")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--fleet-id", default=COMPOSE_FLEET_ID)
+    p.add_argument("--signing", action=argparse.BooleanOptionalAction, default=True,
+                   help=f"MAVLink 2 signing, key from {SIGNING_ENV_FILE} (default: on)")
     args = p.parse_args(argv)
     try:
         scenario = load_scenario(args.scenario)
@@ -194,10 +212,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"fleet.compose: error: {exc}", file=sys.stderr)
         return 2
     options = RunOptions(gains=args.gains, controller=args.controller, quantization=not args.no_quantization,
-                         seed=args.seed, fleet_id=args.fleet_id)
+                         seed=args.seed, fleet_id=args.fleet_id, signing=args.signing)
     duration_s = scenario.time.duration_s if args.duration is None else args.duration
-    given = [f"--{k.replace('_', '-')}" + ("" if v is True else f" {v}") for k, v in vars(args).items()
-             if k != "scenario" and v != p.get_default(k)]
+    given = [("--no-" if v is False else "--") + k.replace("_", "-") + ("" if isinstance(v, bool) else f" {v}")
+             for k, v in vars(args).items() if k != "scenario" and v != p.get_default(k)]
     command = " ".join(["python -m fleet.compose", args.scenario, *given, "> docker-compose.yml"])
     sys.stdout.write(render_compose(SCENARIO_IN_CONTAINER, scenario, options, duration_s,
                                     scenario_on_host=args.scenario, command=command))

@@ -23,6 +23,8 @@ def fleet_processes(scenario_path: Path | str, scenario: Scenario, options: RunO
                     endpoint: str, realtime: bool = False, speed: float = 1.0) -> list[FleetProcess]:
     """Physics, one process per vehicle, and the GCS mission, as clients of the router at ``endpoint``."""
     net = ("--fleet-id", options.fleet_id, "--mode", "client", "--connect", endpoint)
+    if not options.signing:
+        net += ("--no-signing",)  # with signing on, each process finds the key in its environment
     clock = ("--realtime",) if realtime else ("--lockstep",)
     path = str(scenario_path)
     processes = [FleetProcess("physics", "physics", ("sim", path, "--duration", repr(duration_s), "--seed",

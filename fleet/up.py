@@ -4,7 +4,9 @@ The launcher opens the fleet's Zenoh router (in this process: nothing to
 install), starts the physics, one process per vehicle and the GCS mission as
 clients of it, records every state and telemetry frame into the same run
 folder as ``fleet run`` plus ``fleet.tlog``, and stops every child when the
-physics finishes, on Ctrl-C or on SIGTERM.
+physics finishes, on Ctrl-C or on SIGTERM. With signing on (the default) every
+process signs with the run's key (fleet.fleet_signing) and the launcher checks
+every frame it hears: the tlog and the records hold only frames that pass.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ from comms.wire import RECORDER_SYSID, FleetWire, split_frames
 from comms.zenoh_bus import ZenohBus
 from fleet.build import RunOptions, leader_trajectory
 from fleet.errors import FleetError
+from fleet.fleet_signing import FleetKey, fleet_key, signing_metrics
 from fleet.run import RunResult, run_metrics, scenario_constants
 from fleet.scenario import load_scenario
 from fleet.topology import fleet_processes
@@ -103,11 +106,19 @@ def free_port() -> int:
 
 def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float | None = None,
                     out_dir: Path | None = None, realtime: bool = False, speed: float = 1.0,
-                    timeout_s: float = 600.0, endpoint: str | None = None) -> RunResult:
+                    timeout_s: float = 600.0, endpoint: str | None = None,
+                    signing: FleetKey | None = None) -> RunResult:
     """Run the scenario as a fleet of processes; return the same result as ``run_in_memory``.
 
     The router listens on ``endpoint`` (default: a free loopback port), where
-    ``gcs`` and other tools can connect while the fleet runs."""
+    ``gcs`` and other tools can connect while the fleet runs. ``signing`` is the
+    run's key (default: as ``options.signing`` says, a fresh one if none is configured)."""
+    with signing if signing is not None else fleet_key(options.signing, out_dir) as run_key:
+        return _run_fleet(scenario_path, options, duration_s, out_dir, realtime, speed, timeout_s, endpoint, run_key)
+
+
+def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | None, out_dir: Path | None,
+               realtime: bool, speed: float, timeout_s: float, endpoint: str | None, signing: FleetKey) -> RunResult:
     scenario = load_scenario(scenario_path)
     duration_s = scenario.time.duration_s if duration_s is None else duration_s
     endpoint = endpoint or f"tcp/127.0.0.1:{free_port()}"
@@ -116,12 +127,12 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
     config.insert_json5("listen/endpoints", json.dumps([endpoint]))
     config.insert_json5("scouting/multicast/enabled", "false")
     kinds = {v.sysid: v.kind for v in scenario.vehicles}
-    wire = FleetWire(RECORDER_SYSID, kinds)
+    wire = FleetWire(RECORDER_SYSID, kinds, signing.key)
     try:
         session = zenoh.open(config)
     except zenoh.ZError as exc:
         raise FleetError(f"cannot open the fleet's router on {endpoint}: {exc}") from None
-    raw_bus = ZenohBus(session, bytes, lambda raw, key: (key, raw))
+    raw_bus = ZenohBus(session, bytes, lambda raw, key: (key, wire.verify(raw, key)))
     tlog = TlogWriter(out_dir / "fleet.tlog") if out_dir is not None else None
     frames = FrameLog(tlog)
     children = [Child(p.name, [sys.executable, "-m", *p.argv])
@@ -139,7 +150,7 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
         last_tick = int(round(duration_s / scenario.time.control_period_s))
         for child in children:
             child.process = subprocess.Popen(child.argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                             env={**os.environ, "PYTHONUNBUFFERED": "1"})
+                                             env={**os.environ, "PYTHONUNBUFFERED": "1", **signing.child_env})
         started = time.monotonic()
         grace_deadline = None
         while collator.next_tick <= last_tick and not stop.is_set():
@@ -150,7 +161,7 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
                 if stream not in (keys.STATE, keys.TELEMETRY, keys.FENCE):
                     continue
                 try:
-                    message = wire.decode(payload, key)
+                    message = wire.decode_verified(payload, key)
                 except ValueError:
                     continue  # unreadable: the tlog keeps what it could split, the recorder skips it
                 if stream == keys.FENCE:
@@ -186,6 +197,7 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
     if collator.next_tick <= last_tick:
         raise FleetError(f"recorded {collator.next_tick} of {last_tick + 1} ticks; physics said: {children[0].stdout}")
     physics_counters = json.loads(children[0].stdout.strip().splitlines()[-1])
+    vehicle_reports = _vehicle_reports(children[1:-1])
     traj = recorder.arrays()
     traj.update(scenario_constants(scenario))
     traj["obstacles_xy_m"] = np.array(list(obstacle_since), dtype=float).reshape(-1, 2)
@@ -195,8 +207,11 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
                    lockstep_deadline_misses=physics_counters["lockstep_deadline_misses"],
                    launcher_wall_time_s=wall_s, physics_transport=physics_counters["transport"],
                    tlog_frames=tlog.frames if tlog is not None else None,
-                   vehicles=_vehicle_reports(children[1:-1]),
-                   links=frames.links(metrics["sim_time_s"]))
+                   vehicles=vehicle_reports,
+                   links=frames.links(metrics["sim_time_s"]),
+                   signing=signing_metrics(signing, wire.rejections(), {
+                       "physics": physics_counters.get("signing", {}),
+                       **{name: r.get("signing", {}) for name, r in vehicle_reports.items()}}, raw_bus.counters()))
     return RunResult(traj, metrics)
 
 

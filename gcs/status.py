@@ -2,7 +2,9 @@
 
 Per vehicle: MAV_TYPE, mode, MAV_STATE, position, formation error against the
 scenario's leader at the broadcast's sim time, how long ago it was last heard,
-and the link loss of its broadcasts (from their MAVLink sequence numbers).
+the link loss of its broadcasts (from their MAVLink sequence numbers), and how
+many frames on its heartbeat and position keys the signing policy refused.
+Above the table, one line: signing on or off, and those refusals per reason.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from comms.mavlink_codec import frame_header
 from comms.messages import PositionBroadcast
 from comms.modes import Mode
 from comms.runtime import ProcessBus
+from comms.signing import REASONS
 from comms.wire import HeartbeatMsg
 from comms.zenoh_bus import ZenohBus
 from fleet.scenario import load_scenario
@@ -49,6 +52,26 @@ class Row:
 class FleetTable:
     rows: dict[int, Row]
     loss: SequenceTracker = field(default_factory=SequenceTracker)
+    signing_key_id: str | None = None
+    rejected_by_reason: dict[str, int] = field(default_factory=dict)
+    rejected_by_sysid: dict[int, int] = field(default_factory=dict)
+
+    def signature_counts(self, by_reason: dict[str, int], bus_counters: list[dict[str, dict[str, int]]]) -> None:
+        """Take the verifier's refusals per reason and the buses' ``signature_rejected`` per vehicle key."""
+        self.rejected_by_reason = dict(by_reason)
+        by_sysid: dict[int, int] = {}
+        for counters in bus_counters:
+            for key, c in counters.items():
+                sender = keys.parse_key(key)[1]
+                if sender.isdigit():
+                    by_sysid[int(sender)] = by_sysid.get(int(sender), 0) + c.get("signature_rejected", 0)
+        self.rejected_by_sysid = by_sysid
+
+    def signing_line(self) -> str:
+        if self.signing_key_id is None:
+            return "signing: off (frames read unchecked)"
+        counts = ", ".join(f"{r} {self.rejected_by_reason.get(r, 0)}" for r in REASONS)
+        return f"signing: on, key {self.signing_key_id}; frames refused: {counts}"
 
     def heartbeat(self, hb: HeartbeatMsg, now_s: float) -> None:
         row = self.rows.get(hb.sysid)
@@ -62,8 +85,9 @@ class FleetTable:
             row.error_m = math.hypot(msg.x_m - row.offset_m[0] - leader_xy[0], msg.y_m - row.offset_m[1] - leader_xy[1])
 
     def render(self, now_s: float) -> str:
-        lines = [f"{'vehicle':>8} {'sysid':>5} {'type':>9} {'mode':>9} {'state':>8} {'x [m]':>8} {'y [m]':>8} "
-                 f"{'error [m]':>9} {'heard':>7} {'loss':>6}"]
+        lines = [self.signing_line(),
+                 f"{'vehicle':>8} {'sysid':>5} {'type':>9} {'mode':>9} {'state':>8} {'x [m]':>8} {'y [m]':>8} "
+                 f"{'error [m]':>9} {'heard':>7} {'loss':>6} {'refused':>7}"]
         for row in self.rows.values():
             counts = self.loss.sources.get((row.sysid, mavlink2.MAV_COMP_ID_AUTOPILOT1))
             p = row.position
@@ -72,7 +96,8 @@ class FleetTable:
             heard = f"{now_s - row.heard_wall_s:6.1f}s" if row.heard_wall_s is not None else "never"
             loss = f"{100 * counts.loss_ratio:5.1f}%" if counts else "-"
             lines.append(f"{row.name:>8} {row.sysid:>5} {TYPES.get(row.mav_type, '-'):>9} {mode:>9} "
-                         f"{STATES.get(row.state, '-'):>8} {x:>8} {y:>8} {row.error_m:9.2f} {heard:>7} {loss:>6}")
+                         f"{STATES.get(row.state, '-'):>8} {x:>8} {y:>8} {row.error_m:9.2f} {heard:>7} {loss:>6} "
+                         f"{self.rejected_by_sysid.get(row.sysid, 0):>7}")
         return "\n".join(lines)
 
 
@@ -82,6 +107,7 @@ def run(args: argparse.Namespace) -> int:
     table = FleetTable({v.sysid: Row(v.name, v.sysid, tuple(v.formation_offset_m)) for v in scenario.vehicles})
     kinds = {v.sysid: v.kind for v in scenario.vehicles}
     with ProcessBus(args, args.fleet_id, GCS_STATUS_SYSID, kinds, mavlink2.MAV_TYPE_GCS) as proc:
+        table.signing_key_id = proc.wire.key_id
         heartbeats = proc.bus.subscribe(keys.every_vehicle(args.fleet_id, keys.HEARTBEAT))
         framed = ZenohBus(proc.session, bytes, lambda raw, key: (frame_header(raw), proc.wire.decode(raw, key)))
         positions = framed.subscribe(keys.every_vehicle(args.fleet_id, keys.POSITION))
@@ -100,6 +126,7 @@ def run(args: argparse.Namespace) -> int:
                 for header, msg in positions.drain():
                     table.loss.add(header.source_system, header.source_component, header.sequence)
                     table.position(msg, leader.sample(msg.time_s).position_m, now)
+                table.signature_counts(proc.wire.rejections(), [proc.bus.counters(), framed.counters()])
                 if live and now >= next_draw:
                     next_draw = now + 1.0
                     prefix = "\x1b[H\x1b[2J" if sys.stdout.isatty() else ""

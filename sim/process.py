@@ -78,6 +78,7 @@ def run(args: argparse.Namespace) -> dict:
             "ticks": physics.tick,
             "lockstep_deadline_misses": sum(v.missed_commands for v in physics.vehicles.values()),
             "transport": node.bus.totals(),
+            "signing": node.signing_report(),
         }
 
 

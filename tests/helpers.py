@@ -2,20 +2,34 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+from comms.signing_key import ENV_KEY, ENV_KEY_FILE
+from fleet.fleet_signing import KEY_FILE_NAME
+
 ROOT = Path(__file__).resolve().parents[1]
 CASE1 = "scenarios/case1.toml"
 
 
-def gcs(*args: str, endpoint: str, fleet_id: str, extra: list[str] | None = None) -> subprocess.CompletedProcess:
-    """Run `gcs ARGS... SCENARIO EXTRA...` against the fleet's router."""
+def run_key_file(out: Path) -> Path:
+    """Where `fleet up --out OUT` keeps the run's signing key while it runs."""
+    return out / KEY_FILE_NAME
+
+
+def gcs(*args: str, endpoint: str, fleet_id: str, extra: list[str] | None = None,
+        key_file: Path | None = None) -> subprocess.CompletedProcess:
+    """Run `gcs ARGS... SCENARIO EXTRA...` against the fleet's router, with the signing key in ``key_file``
+    (FLEET_SIGNING_KEY_FILE; none: no key at all)."""
+    env = {k: v for k, v in os.environ.items() if k not in (ENV_KEY, ENV_KEY_FILE)}
+    if key_file is not None:
+        env[ENV_KEY_FILE] = str(key_file)
     return subprocess.run([sys.executable, "-m", "gcs", *args, CASE1, *(extra or []), "--fleet-id", fleet_id,
-                           "--mode", "client", "--connect", endpoint], cwd=ROOT, capture_output=True, text=True,
-                          timeout=60)
+                           "--mode", "client", "--connect", endpoint], cwd=ROOT, env=env, capture_output=True,
+                          text=True, timeout=60)
 
 
 def start_fleet(out: Path, fleet_id: str, endpoint: str, *flags: str) -> subprocess.Popen:

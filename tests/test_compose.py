@@ -24,6 +24,7 @@ import pytest
 import zenoh
 
 from comms.network import add_network_arguments, open_session, zenoh_config
+from comms.signing_key import SigningKey, write_key_file
 from fleet import compose
 from fleet.build import RunOptions
 from fleet.scenario import Scenario, load_scenario
@@ -187,6 +188,24 @@ def test_clients_connect_to_the_router_explicitly(document: dict[str, Any]) -> N
     assert not any("--multicast-scouting" in s["command"] for s in services.values())
 
 
+def test_fleet_services_sign_with_the_key_of_the_env_file(document: dict[str, Any], scenario: Scenario) -> None:
+    """Signing on: each fleet service reads FLEET_SIGNING_KEY from the git-ignored env file, and no command
+    line holds a key; --no-signing renders commands that say so and no env file."""
+    ignored = subprocess.run(["git", "check-ignore", "-q", compose.SIGNING_ENV_FILE], cwd=REPO_ROOT)
+    assert ignored.returncode == 0, f"{compose.SIGNING_ENV_FILE} must be git-ignored"
+    fleet = {n: s for n, s in document["services"].items() if n != compose.ROUTER_SERVICE}
+    for name, service in fleet.items():
+        assert service["env_file"] == [compose.SIGNING_ENV_FILE], name
+        assert not any("signing" in arg for arg in service["command"]), name
+    assert "env_file" not in document["services"][compose.ROUTER_SERVICE]
+    unsigned = compose.compose_document(compose.SCENARIO_IN_CONTAINER, scenario,
+                                        RunOptions(fleet_id=compose.COMPOSE_FLEET_ID, signing=False), 1.0,
+                                        scenario_on_host=SCENARIO_ON_HOST)
+    for name, service in unsigned["services"].items():
+        assert "env_file" not in service, name
+        assert ("--no-signing" in service["command"]) == (name != compose.ROUTER_SERVICE), name
+
+
 # -- (3) the router entry point -------------------------------------------------
 
 def free_port() -> int:
@@ -237,6 +256,14 @@ def test_docker_compose_config_accepts_the_file() -> None:
     if version.returncode != 0:
         reason = (version.stderr.strip().splitlines() or [f"exit {version.returncode}"])[0]
         pytest.skip(f"the docker compose plugin is not installed ({reason})")
-    check = subprocess.run([docker, "compose", "-f", str(COMPOSE_FILE), "config", "-q"], cwd=REPO_ROOT,
-                           capture_output=True, text=True, timeout=60)
+    env_file = REPO_ROOT / compose.SIGNING_ENV_FILE
+    made = not env_file.exists()  # compose reads the env file: a throwaway key for the check
+    if made:
+        write_key_file(env_file, SigningKey.generate(), as_env=True)
+    try:
+        check = subprocess.run([docker, "compose", "-f", str(COMPOSE_FILE), "config", "-q"], cwd=REPO_ROOT,
+                               capture_output=True, text=True, timeout=60)
+    finally:
+        if made:
+            env_file.unlink()
     assert check.returncode == 0, check.stderr

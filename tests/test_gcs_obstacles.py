@@ -7,7 +7,7 @@ import os
 
 import numpy as np
 import pytest
-from helpers import gcs, start_fleet
+from helpers import gcs, run_key_file, start_fleet
 
 from fleet.up import free_port
 
@@ -23,10 +23,12 @@ def test_buoy_added_during_the_mission_makes_the_nearest_vessel_deviate(tmp_path
     out = tmp_path / "run"
     launcher = start_fleet(out, fleet_id, endpoint, "--duration", "40", "--realtime", "--speed", "2")
     buoy = (7.99, -7.85)  # 1 m outside the point USV4 passes at t = 18 s when there is no buoy
-    added = gcs("obstacle", "add", endpoint=endpoint, fleet_id=fleet_id, extra=[str(buoy[0]), str(buoy[1])])
+    key = run_key_file(out)
+    added = gcs("obstacle", "add", endpoint=endpoint, fleet_id=fleet_id, extra=[str(buoy[0]), str(buoy[1])],
+                key_file=key)
     assert added.returncode == 0, added.stdout + added.stderr
     assert added.stdout.count("MAV_MISSION_ACCEPTED") == 5
-    listed = gcs("obstacle", "list", endpoint=endpoint, fleet_id=fleet_id, extra=["--vehicle", "usv4"])
+    listed = gcs("obstacle", "list", endpoint=endpoint, fleet_id=fleet_id, extra=["--vehicle", "usv4"], key_file=key)
     assert "3 obstacle(s)" in listed.stdout and "7.990" in listed.stdout
     _, stderr = launcher.communicate(timeout=120)
     assert launcher.returncode == 0, stderr

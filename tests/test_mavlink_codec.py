@@ -592,8 +592,11 @@ def test_frames_that_are_not_ours_raise_codec_error():
     with pytest.raises(CodecError, match="MAVLink 2"):
         codec.decode(v1.local_position_ned_encode(0, 1, 2, 3, 4, 5, 6).pack(v1, force_mavlink1=True))
     frame = bytearray(MavlinkCodec(2, 1).encode(ActuatorCommand(sysid=2, time_s=0.0, values=(1.0,))))
-    frame[2] = mavlink2.MAVLINK_IFLAG_SIGNED
-    with pytest.raises(CodecError, match="signed"):
+    frame[2] = mavlink2.MAVLINK_IFLAG_SIGNED  # flagged signed, without the 13 bytes of a signature
+    with pytest.raises(CodecError, match="truncated"):
+        codec.decode(bytes(frame))
+    frame[2] = 0x02
+    with pytest.raises(CodecError, match="incompatibility flags 0x02"):
         codec.decode(bytes(frame))
     for not_bytes in (None, "\xfd", 3, [0xFD] * 20):
         with pytest.raises(CodecError):

@@ -230,6 +230,36 @@ def test_bad_payloads_are_counted_and_dropped(net):
     assert counts["messages_received"] == 3
 
 
+def test_frames_the_signing_policy_refuses_are_counted_apart_from_unreadable_ones(net):
+    """signature_rejected counts refused frames (unsigned, wrong key, replayed), decode_errors garbage."""
+    from comms.messages import ActuatorCommand
+    from comms.signing_key import SigningKey
+    from comms.wire import FleetWire
+
+    key = SigningKey.generate()
+    a, _ = net.peer_pair()
+    receiver = FleetWire(250, {2: "usv"}, key)
+    b = net.bus(net.sessions[1], decoder=receiver.decode)
+    sub = b.subscribe("fleet/t/2/actuator")
+    assert a.wait_for_subscribers("fleet/t/2/actuator", WAIT_S)
+    good = FleetWire(2, {2: "usv"}, key).encode(ActuatorCommand(2, 0.5, (1.0, 2.0)))
+    raw = net.sessions[0].declare_publisher("fleet/t/2/actuator")
+    try:
+        raw.put(FleetWire(2, {2: "usv"}).encode(ActuatorCommand(2, 0.0, (9.0, 9.0))))
+        raw.put(FleetWire(2, {2: "usv"}, SigningKey.generate()).encode(ActuatorCommand(2, 0.0, (9.0, 9.0))))
+        raw.put(good)
+        raw.put(good)  # replayed
+        raw.put(b"\xfd not a frame")
+        raw.put(FleetWire(2, {2: "usv"}, key).encode(ActuatorCommand(2, 1.0, (3.0, 4.0))))
+        assert sub.wait(lambda pending: any(m.time_s == 1.0 for m in pending), WAIT_S)
+    finally:
+        raw.undeclare()
+    assert sub.drain() == [ActuatorCommand(2, 0.5, (1.0, 2.0)), ActuatorCommand(2, 1.0, (3.0, 4.0))]
+    counts = b.counters()["fleet/t/2/actuator"]
+    assert (counts["messages_received"], counts["signature_rejected"], counts["decode_errors"]) == (6, 3, 1)
+    assert receiver.rejections() == {"unsigned": 1, "bad_signature": 1, "replay": 1, "stale": 0}
+
+
 def test_decode_raising_something_else_is_counted_logged_and_the_callback_survives(net, caplog):
     def fragile(raw: bytes, key: str) -> Note:
         note = decode(raw)
@@ -268,9 +298,11 @@ def test_counters_add_up_on_both_sides(net):
     for key, batch in sent.items():
         size = sum(len(encode(n)) for n in batch)
         assert out[key] == {"messages_sent": len(batch), "bytes_sent": size,
-                            "messages_received": 0, "bytes_received": 0, "decode_errors": 0}
+                            "messages_received": 0, "bytes_received": 0, "decode_errors": 0,
+                            "signature_rejected": 0}
         assert into[key] == {"messages_sent": 0, "bytes_sent": 0,
-                             "messages_received": len(batch), "bytes_received": size, "decode_errors": 0}
+                             "messages_received": len(batch), "bytes_received": size, "decode_errors": 0,
+                             "signature_rejected": 0}
     assert set(a.totals()) == set(COUNTER_NAMES)
     assert a.totals()["bytes_sent"] == b.totals()["bytes_received"] == sum(
         len(encode(n)) for batch in sent.values() for n in batch)
