@@ -1,0 +1,178 @@
+"""A rogue Zenoh session on a signed fleet: real processes on loopback, the launcher's router.
+
+While `fleet up` runs 5 s of Case 1 in lockstep with signing on, a client
+session of the same router publishes on the fleet's own keys, each cycle:
+unsigned and wrongly signed actuator commands stamped for the tick the physics
+waits for, COMMAND_LONG mode changes to HOLD, leader setpoints 100 m off,
+fence snapshots and fence mission uploads, and replays of the genuine signed
+frames it overheard. The trajectories must be those of the run without it (the
+in-memory run carrying the same wire values, which a lockstep distributed run
+equals to the last bit: tests/test_distributed.py), and the counters must show
+the refusals. Every wait is on a condition with a timeout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import threading
+import time
+from collections import defaultdict
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as mavlink2
+
+from comms import keys
+from comms.messages import ActuatorCommand, LeaderSetpoint, ObstacleSet, VehicleCommand
+from comms.modes import MAV_CMD_DO_SET_MODE, Mode
+from comms.network import NetworkOpenError, open_session, zenoh_config
+from comms.signing_key import SigningKey
+from comms.wire import GCS_SYSID, FleetWire
+from fleet.build import RunOptions
+from fleet.run import run_in_memory
+from fleet.scenario import load_scenario
+from fleet.up import free_port, run_distributed
+from helpers import ROOT
+
+pytestmark = pytest.mark.slow
+
+CASE1 = ROOT / "scenarios" / "case1.toml"
+DURATION_S = 5.0
+ATTACK_PERIOD_S = 0.01  # wall time between two rounds of forgeries
+CONNECT_TIMEOUT_S = 60.0
+MAX_ROUNDS = 3000
+
+
+class Rogue(threading.Thread):
+    """A Zenoh client that forges and replays frames on the fleet's keys until stopped."""
+
+    def __init__(self, endpoint: str, fleet_id: str, vehicles: dict[int, str]) -> None:
+        super().__init__(daemon=True)
+        self.endpoint, self.fleet_id, self.vehicles = endpoint, fleet_id, vehicles
+        self.stop = threading.Event()
+        self.sent: dict[str, int] = defaultdict(int)
+        self.error: BaseException | None = None
+        self._lock = threading.Lock()
+        self._heard: dict[str, bytes] = {}  # newest genuine payload per key
+        self._fence: bytes | None = None
+        self._reader = FleetWire(GCS_SYSID, vehicles)  # no key: reads signed frames unchecked
+        wrong = SigningKey.generate()
+        self._forgers = {"unsigned": {s: FleetWire(s, vehicles) for s in [*vehicles, GCS_SYSID]},
+                         "wrong_key": {s: FleetWire(s, vehicles, wrong) for s in [*vehicles, GCS_SYSID]}}
+
+    def run(self) -> None:
+        try:
+            self._attack()
+        except BaseException as exc:  # reported by the test
+            self.error = exc
+
+    def _connect(self):
+        args = argparse.Namespace(mode="client", connect=[self.endpoint])
+        deadline = time.monotonic() + CONNECT_TIMEOUT_S
+        while not self.stop.is_set() and time.monotonic() < deadline:
+            try:
+                return open_session(zenoh_config(args))
+            except NetworkOpenError:
+                self.stop.wait(0.1)  # the launcher has not opened its router yet
+        return None
+
+    def _overhear(self, sample) -> None:
+        key = str(sample.key_expr)
+        with self._lock:
+            self._heard[key] = sample.payload.to_bytes()
+            if key.endswith("/" + keys.FENCE) and self._fence is None:
+                self._fence = self._heard[key]
+
+    def _attack(self) -> None:
+        session = self._connect()
+        if session is None:
+            return
+        subs = []
+        try:
+            for stream in (keys.ACTUATOR, keys.LEADER, keys.FENCE):
+                subs.append(session.declare_subscriber(f"fleet/{self.fleet_id}/*/{stream}", self._overhear))
+            for _ in range(MAX_ROUNDS):
+                if self.stop.is_set():
+                    break
+                self._round(session)
+                self.stop.wait(ATTACK_PERIOD_S)
+        finally:
+            for sub in subs:
+                sub.undeclare()
+            session.close()
+
+    def _round(self, session) -> None:
+        with self._lock:
+            heard = dict(self._heard)
+            fence = self._fence
+        sample = next((p for k, p in heard.items() if k.endswith("/" + keys.ACTUATOR)), None)
+        if sample is None:
+            return  # the fleet is not running yet
+        t = self._reader.decode(sample, keys.vehicle_key(self.fleet_id, 1, keys.ACTUATOR)).time_s + 0.01
+        fid = self.fleet_id
+        for kind, wires in self._forgers.items():
+            for sysid, vehicle_kind in self.vehicles.items():
+                values = (1e4, -1e4, 1e4, 1e4) if vehicle_kind == "uav" else (1e4, -1e4)
+                self._put(session, kind, keys.vehicle_key(fid, sysid, keys.ACTUATOR),
+                          wires[sysid].encode(ActuatorCommand(sysid, t, values)))
+                self._put(session, kind, keys.vehicle_key(fid, sysid, keys.COMMAND), wires[GCS_SYSID].encode(
+                    VehicleCommand(sysid, MAV_CMD_DO_SET_MODE,
+                                   (float(mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(Mode.HOLD), 0, 0, 0, 0, 0),
+                                   GCS_SYSID)))
+                self._put(session, kind, keys.vehicle_key(fid, sysid, keys.MISSION), wires[GCS_SYSID].encode(
+                    mavlink2.MAVLink_mission_count_message(sysid, 1, 1, mavlink2.MAV_MISSION_TYPE_FENCE)))
+            gcs = wires[GCS_SYSID]
+            self._put(session, kind, keys.fleet_key(fid, keys.LEADER),
+                      gcs.encode(LeaderSetpoint(t, (100.0, -100.0), (5.0, 5.0), (0.0, 0.0))))
+            self._put(session, kind, keys.fleet_key(fid, keys.FENCE),
+                      gcs.encode(ObstacleSet(t, ((0.0, 0.0), (20.0, 0.0), (40.0, 0.0)))))
+        for key, payload in heard.items():
+            self._put(session, "replay", key, payload)
+        if fence is not None:
+            self._put(session, "replay", keys.fleet_key(fid, keys.FENCE), fence)
+
+    def _put(self, session, kind: str, key: str, payload: bytes) -> None:
+        session.put(key, payload)
+        self.sent[f"{kind} {key.rsplit('/', 1)[-1]}"] += 1
+
+
+def test_a_rogue_peer_changes_nothing_and_every_refusal_is_counted(tmp_path):
+    """Forged, unsigned, wrongly signed and replayed actuator commands, mode commands, leader setpoints and
+    fence items leave the trajectories bit-identical to the run without the rogue; each target counts them."""
+    scenario = load_scenario(CASE1)
+    vehicles = {v.sysid: v.kind for v in scenario.vehicles}
+    fleet_id = f"rogue{os.getpid()}"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    rogue = Rogue(endpoint, fleet_id, vehicles)
+    rogue.start()
+    try:
+        result = run_distributed(CASE1, RunOptions(fleet_id=fleet_id), DURATION_S, tmp_path, endpoint=endpoint)
+    finally:
+        rogue.stop.set()
+        rogue.join(timeout=30)
+    assert rogue.error is None, repr(rogue.error)
+    for kind in ("unsigned", "wrong_key"):
+        for stream in ("actuator", "command", "mission", "leader", "fence"):
+            assert rogue.sent[f"{kind} {stream}"] > 0, (kind, stream, dict(rogue.sent))
+    assert rogue.sent["replay actuator"] > 0 and rogue.sent["replay leader"] > 0 and rogue.sent["replay fence"] > 0
+
+    memory = run_in_memory(scenario, RunOptions(wire_fidelity=True), DURATION_S)
+    assert result.metrics["lockstep_deadline_misses"] == 0
+    assert np.array_equal(result.trajectory["position_m"], memory.trajectory["position_m"])
+    finite = np.isfinite(memory.trajectory["command_quantized"])
+    assert np.array_equal(result.trajectory["command_quantized"][finite], memory.trajectory["command_quantized"][finite])
+
+    signing = result.metrics["signing"]
+    assert signing["enabled"] and signing["allowed_unsigned"] == ["RADIO_STATUS"]
+    rejected = signing["rejected"]
+    assert rejected["physics"]["unsigned"] > 0 and rejected["physics"]["bad_signature"] > 0
+    assert rejected["physics"]["replay"] > 0  # overheard actuator commands sent again
+    for name in ("uav", "usv1", "usv2", "usv3", "usv4"):  # commands, leader (the UAV), fence
+        assert rejected[name]["unsigned"] > 0 and rejected[name]["bad_signature"] > 0, (name, rejected[name])
+        assert rejected[name]["replay"] > 0, (name, rejected[name])  # the overheard fence and setpoints
+    assert rejected["launcher"]["unsigned"] > 0 and rejected["launcher"]["bad_signature"] > 0
+    assert rejected["launcher"]["replay"] > 0
+    attacked = {key.rsplit("/", 1)[-1] for key in signing["launcher_rejected_by_key"]}
+    assert {"actuator", "command", "mission", "leader", "fence"} <= attacked
+    assert result.metrics["physics_transport"]["signature_rejected"] > 0
