@@ -1,6 +1,7 @@
 """The fleet's signing key: where a process finds it, and how one is made.
 
-A key is 32 bytes, written as 64 hex digits (surrounding whitespace ignored).
+A key is 32 bytes, written as 64 hex digits (surrounding whitespace ignored;
+a key file may also hold the line ``FLEET_SIGNING_KEY=<hex>``, an env file).
 A process takes the first of:
 
 1. ``--signing-key-file FILE`` (a file holding the hex digits);
@@ -93,7 +94,8 @@ class SigningKey:
             text = raw.decode("ascii")
         except UnicodeDecodeError:
             raise SigningConfigError(f"{where}: expected {2 * KEY_LEN} hex digits, found other bytes") from None
-        return cls.from_hex(text, where)
+        text = text.strip()
+        return cls.from_hex(text.removeprefix(f"{ENV_KEY}="), where)
 
     @property
     def secret(self) -> bytes:

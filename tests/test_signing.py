@@ -265,14 +265,40 @@ def test_streams_are_per_key_so_one_senders_keys_may_arrive_in_either_order():
 
 # -- timestamps ----------------------------------------------------------------
 
-def test_timestamps_rise_strictly_and_follow_the_wall_clock():
-    signer = Signer(KEY.secret, 1)
+class SteppingClock:
+    """A clock that moves ``step_s`` on every reading."""
+
+    def __init__(self, step_s: float, start_s: float = NOW_S) -> None:
+        self.start_s, self.step_s, self.readings = start_s, step_s, 0
+
+    @property
+    def now_s(self) -> float:
+        return self.start_s + self.readings * self.step_s  # not summed step by step: no drift
+
+    def __call__(self) -> float:
+        self.readings += 1
+        return self.now_s
+
+
+def stamps_of(signer: Signer, frames: int) -> list[int]:
     frame = sender(1).codec.encode(ActuatorCommand(1, 0.0, (1.0,)))[:-SIGNATURE_LEN]
+    return [int.from_bytes(signer.block(frame)[1:7], "little") for _ in range(frames)]
+
+
+def test_timestamps_rise_strictly_and_follow_the_wall_clock():
     before = signing_timestamp(time.time())
-    stamps = [int.from_bytes(signer.block(frame)[1:7], "little") for _ in range(20_000)]
+    stamps = stamps_of(Signer(KEY.secret, 1), 20_000)
     after = signing_timestamp(time.time())
     assert all(b > a for a, b in zip(stamps, stamps[1:]))
-    assert before <= stamps[0] and stamps[-1] <= max(after, stamps[0] + len(stamps))
+    assert before <= stamps[0] <= after
+    # One frame every 50 us: each stamp is the clock's. Every 2 us (500,000 frames/s, five times the
+    # guide's 100,000): one unit per frame, running ahead of the clock as the guide says it must.
+    slow = SteppingClock(50e-6)
+    assert stamps_of(Signer(KEY.secret, 1, slow), 1000)[-1] == signing_timestamp(slow.now_s)
+    fast = SteppingClock(2e-6)
+    burst = stamps_of(Signer(KEY.secret, 1, fast), 1000)
+    assert burst == list(range(burst[0], burst[0] + 1000))
+    assert burst[-1] - signing_timestamp(fast.now_s) == pytest.approx(1000 - 200, abs=1)
 
 
 def test_timestamps_rise_when_the_clock_stands_still_or_goes_back():
@@ -367,6 +393,7 @@ def test_keygen_writes_a_0600_file_and_prints_no_key(tmp_path):
                           timeout=60)
     assert done.returncode == 0, done.stderr
     assert env_file.read_text() == f"{ENV_KEY}={key_of('a passphrase').secret.hex()}\n"
+    assert SigningKey.from_file(env_file, "env file").secret == key_of("a passphrase").secret  # host tools read it
 
 
 def test_a_process_with_signing_on_and_no_key_stops_with_one_line():
