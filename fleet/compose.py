@@ -100,15 +100,21 @@ def render_compose(scenario_path_in_container: str, scenario: Scenario, options:
         "# Docker networks carry no UDP multicast: multicast scouting is off and every client connects",
         f"# to {ROUTER_ENDPOINT} explicitly (the router also listens on 127.0.0.1:{ROUTER_PORT} of the host).",
         "# Not a service yet: the launcher's recorder (run folder and fleet.tlog); use `fleet up` to record.",
-        *(["# MAVLink 2 signing on: every fleet service reads FLEET_SIGNING_KEY from " + SIGNING_ENV_FILE
-            + " (git ignores it);",
-            f"# make it once with `{SIGNING_KEYGEN}`; tools on the host need the same key."]
-          if options.signing else ["# MAVLink 2 signing off (--no-signing): frames go unsigned and are read unchecked."]),
-        "#",
-        *(["#     " + SIGNING_KEYGEN] if options.signing else []),
+        *_signing_header(options.signing),
         "#     docker compose up --build --exit-code-from physics   # stops every service when the physics ends",
     ]
     return "\n".join(header) + "\n" + "\n".join(_yaml_lines(doc, 0)) + "\n"
+
+
+def _signing_header(signing: bool) -> list[str]:
+    """The header's lines on signing, down to the commands that start the fleet."""
+    if not signing:
+        return ["# MAVLink 2 signing off (--no-signing): frames go unsigned and are read unchecked.", "#"]
+    return [f"# MAVLink 2 signing on: every fleet service reads FLEET_SIGNING_KEY from {SIGNING_ENV_FILE} "
+            "(git ignores it);",
+            f"# make it once with `{SIGNING_KEYGEN}`; tools on the host need the same key.",
+            "#",
+            f"#     {SIGNING_KEYGEN}"]
 
 
 # -- a YAML writer for this document: block mappings and sequences, JSON scalars -----

@@ -421,3 +421,12 @@ def test_fleet_up_generates_a_private_key_in_the_run_folder_and_removes_it(tmp_p
         assert run_key.key.secret == KEY.secret and not run_key.generated
     assert given.exists()
     assert fleet_key(False, tmp_path).key is None
+
+
+def test_fleet_up_with_an_unreadable_key_file_stops_before_starting_anything(tmp_path):
+    done = subprocess.run([sys.executable, "-m", "fleet.cli", "up", "scenarios/case1.toml", "--out",
+                           str(tmp_path / "run"), "--signing-key-file", str(tmp_path / "missing.key")], cwd=ROOT,
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    assert done.stderr.strip() == (f"fleet: error: --signing-key-file {str(tmp_path / 'missing.key')!r}: "
+                                   "cannot read it: No such file or directory")

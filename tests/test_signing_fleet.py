@@ -161,7 +161,8 @@ def test_a_rogue_peer_changes_nothing_and_every_refusal_is_counted(tmp_path):
     assert result.metrics["lockstep_deadline_misses"] == 0
     assert np.array_equal(result.trajectory["position_m"], memory.trajectory["position_m"])
     finite = np.isfinite(memory.trajectory["command_quantized"])
-    assert np.array_equal(result.trajectory["command_quantized"][finite], memory.trajectory["command_quantized"][finite])
+    assert np.array_equal(result.trajectory["command_quantized"][finite],
+                          memory.trajectory["command_quantized"][finite])
 
     signing = result.metrics["signing"]
     assert signing["enabled"] and signing["allowed_unsigned"] == ["RADIO_STATUS"]
