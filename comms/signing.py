@@ -17,7 +17,8 @@ clock does (a lockstep fleet runs faster than real time).
 * ``unsigned`` and its message is not in :data:`ALLOWED_UNSIGNED`;
 * signed with a ``bad_signature`` (another key, or altered bytes);
 * a ``replay``: its timestamp is not newer than the last accepted one of its
-  stream;
+  stream, or it comes from another sysid than the one its channel belongs to
+  (a frame taken from one vehicle's key and put on another's);
 * ``stale``: the first frame of a stream, more than one minute (6,000,000
   units) behind the receiver's clock (the newer of its wall clock and the
   newest timestamp it accepted).
@@ -139,9 +140,11 @@ class Verifier:
         self.accepted_signed = 0
         self.accepted_unsigned = 0
 
-    def check(self, frame: bytes, channel: str) -> None:
+    def check(self, frame: bytes, channel: str, owner: int | None = None) -> None:
         """Accept one frame that arrived on ``channel``, or raise SignatureRejected.
 
+        ``owner``, when given, is the only sysid that sends on ``channel``: a
+        correctly signed frame from another one is a replay from another channel.
         CodecError (not a rejection) when the frame is too short or its length
         does not match its header; its CRC and payload are the codec's to check.
         """
@@ -162,6 +165,8 @@ class Verifier:
         h.update(frame[:-6])
         if not hmac.compare_digest(h.digest()[:6], frame[-6:]):
             self._reject("bad_signature", f"message id {msgid} from sysid {frame[5]} on {channel}")
+        if owner is not None and frame[5] != owner:
+            self._reject("replay", f"a frame of sysid {frame[5]} on {channel}, which only sysid {owner} sends on")
         link_id = frame[-13]
         timestamp = _TIMESTAMP.unpack(frame[-12:-6] + b"\x00\x00")[0]
         stream = (channel, link_id, frame[5], frame[6])

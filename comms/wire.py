@@ -12,8 +12,11 @@ encodes, with its source system as the link id (one link per process: every
 process has its own sysid), and :meth:`FleetWire.decode` first puts every frame
 of a payload through the :class:`comms.signing.Verifier` with the key as the
 channel: a frame it refuses raises :class:`comms.signing.SignatureRejected`
-(a CodecError), which the Zenoh bus counts as ``signature_rejected``. Without
-a key the wire sends unsigned frames and reads signed ones unchecked.
+(a CodecError), which the Zenoh bus counts as ``signature_rejected``. On a
+vehicle's own streams (actuator, position, telemetry, heartbeat, command ack,
+mission reply, its fence) only that sysid sends, so a signed frame from another
+one there was taken from another key: refused as a replay. Without a key the
+wire sends unsigned frames and reads signed ones unchecked.
 """
 
 from __future__ import annotations
@@ -47,6 +50,9 @@ FENCE_RADIUS_M = 1.0
 
 _HEADER_AND_CRC = 12  # MAVLink 2: 10 header bytes + 2 CRC bytes around the payload
 _SIGNED_FLAG = mavlink2.MAVLINK_IFLAG_SIGNED
+# Streams on fleet/<id>/<sysid>/... that only <sysid> itself sends.
+SENDER_KEYED = frozenset({keys.ACTUATOR, keys.POSITION, keys.TELEMETRY, keys.HEARTBEAT, keys.COMMAND_ACK,
+                          keys.MISSION_REPLY, keys.FENCE})
 
 
 class HeartbeatMsg(NamedTuple):
@@ -92,11 +98,12 @@ class FleetWire:
         """
         if self._verifier is None:
             return payload
+        owner = _owner(key)
         if _one_frame(payload):
-            self._verifier.check(payload, key)
+            self._verifier.check(payload, key, owner)
         else:
             for frame in split_frames(payload):
-                self._verifier.check(frame, key)
+                self._verifier.check(frame, key, owner)
         return payload
 
     def encode(self, message: Message | HeartbeatMsg) -> bytes:
@@ -180,6 +187,15 @@ class FleetWire:
         if not messages or messages[0].get_type() != "MISSION_COUNT" or messages[0].count != len(messages) - 1:
             raise CodecError("fence payload is not a MISSION_COUNT followed by its items")
         return ObstacleSet(0.0, centres_from_fence_items(messages[1:]))
+
+
+def _owner(key: str) -> int | None:
+    """The sysid that alone sends on ``key`` (a vehicle's own stream), else None."""
+    try:
+        _, sender, stream = keys.parse_key(key)
+    except ValueError as exc:
+        raise CodecError(str(exc)) from None
+    return int(sender) if stream in SENDER_KEYED and sender.isdigit() else None
 
 
 def _one_frame(payload: bytes) -> bool:

@@ -67,21 +67,25 @@ class FakeClock:
         return self.now_s
 
 
-def messages() -> list[tuple[str, object]]:
-    """One message of every kind the fleet sends, with the key it travels on."""
+def messages() -> list[tuple[str, int, object]]:
+    """One message of every kind the fleet sends: the key it travels on, its sender's sysid, the message."""
     k = lambda sysid, stream: keys.vehicle_key(FLEET, sysid, stream)  # noqa: E731
     return [
-        (k(2, keys.STATE), UsvStateMsg(2, 1.5, 3.0, -4.0, 0.5, 1.25, 0.0, 0.125)),
-        (k(1, keys.STATE), UavStateMsg(1, 1.5, (1.0, 2.0, 3.0), (0.5, 0.25, 0.0), (0.0, 0.0, 0.5), (0.0, 0.0, 0.0))),
-        (k(2, keys.ACTUATOR), ActuatorCommand(2, 1.5, (12.5, -3.0))),
-        (k(2, keys.POSITION), PositionBroadcast(2, 1.5, 3.0, -4.0, 0.0, 1.0, 0.5)),
-        (k(2, keys.TELEMETRY), ControllerTelemetry(2, 1.5, (12.6, -3.1), (12.5, -3.0), (1.0, 0.5))),
-        (keys.fleet_key(FLEET, keys.LEADER), LeaderSetpoint(1.5, (10.0, 20.0), (1.0, 0.5), (0.0, 0.0))),
-        (keys.fleet_key(FLEET, keys.FENCE), ObstacleSet(0.0, ((10.0, 20.0), (-5.0, 7.5)))),
-        (k(2, keys.COMMAND), VehicleCommand(2, mavlink2.MAV_CMD_DO_SET_MODE, (1.0, 2.0, 0, 0, 0, 0, 0), GCS_SYSID)),
-        (k(2, keys.COMMAND_ACK), CommandAck(2, mavlink2.MAV_CMD_DO_SET_MODE, 0, GCS_SYSID)),
-        (k(2, keys.HEARTBEAT), HeartbeatMsg(2, mavlink2.MAV_TYPE_SURFACE_BOAT, 4, 1)),
-        (k(2, keys.MISSION), mavlink2.MAVLink_mission_count_message(2, 1, 3, mavlink2.MAV_MISSION_TYPE_FENCE)),
+        (k(2, keys.STATE), PHYSICS_SYSID, UsvStateMsg(2, 1.5, 3.0, -4.0, 0.5, 1.25, 0.0, 0.125)),
+        (k(1, keys.STATE), PHYSICS_SYSID,
+         UavStateMsg(1, 1.5, (1.0, 2.0, 3.0), (0.5, 0.25, 0.0), (0.0, 0.0, 0.5), (0.0, 0.0, 0.0))),
+        (k(2, keys.ACTUATOR), 2, ActuatorCommand(2, 1.5, (12.5, -3.0))),
+        (k(2, keys.POSITION), 2, PositionBroadcast(2, 1.5, 3.0, -4.0, 0.0, 1.0, 0.5)),
+        (k(2, keys.TELEMETRY), 2, ControllerTelemetry(2, 1.5, (12.6, -3.1), (12.5, -3.0), (1.0, 0.5))),
+        (keys.fleet_key(FLEET, keys.LEADER), GCS_SYSID, LeaderSetpoint(1.5, (10.0, 20.0), (1.0, 0.5), (0.0, 0.0))),
+        (keys.fleet_key(FLEET, keys.FENCE), GCS_SYSID, ObstacleSet(0.0, ((10.0, 20.0), (-5.0, 7.5)))),
+        (k(2, keys.COMMAND), GCS_SYSID,
+         VehicleCommand(2, mavlink2.MAV_CMD_DO_SET_MODE, (1.0, 2.0, 0, 0, 0, 0, 0), GCS_SYSID)),
+        (k(2, keys.COMMAND_ACK), 2, CommandAck(2, mavlink2.MAV_CMD_DO_SET_MODE, 0, GCS_SYSID)),
+        (k(2, keys.HEARTBEAT), 2, HeartbeatMsg(2, mavlink2.MAV_TYPE_SURFACE_BOAT, 4, 1)),
+        (k(2, keys.MISSION), GCS_SYSID,
+         mavlink2.MAVLink_mission_count_message(2, 1, 3, mavlink2.MAV_MISSION_TYPE_FENCE)),
+        (k(2, keys.MISSION_REPLY), 2, mavlink2.MAVLink_mission_ack_message(GCS_SYSID, 1, 0, 1)),
     ]
 
 
@@ -99,11 +103,11 @@ def same(a: object, b: object) -> bool:
 # -- frames --------------------------------------------------------------------
 
 def test_every_fleet_message_round_trips_signed_and_decodes_as_it_does_unsigned():
-    receiver = sender(PHYSICS_SYSID)
-    plain = sender(PHYSICS_SYSID, None)
-    for key, message in messages():
-        signed = sender(GCS_SYSID).encode(message)
-        unsigned = sender(GCS_SYSID, None).encode(message)
+    receiver = sender(3)
+    plain = sender(3, None)
+    for key, source, message in messages():
+        signed = sender(source).encode(message)
+        unsigned = sender(source, None).encode(message)
         assert signed[2] & mavlink2.MAVLINK_IFLAG_SIGNED, key
         frames = 3 if isinstance(message, ObstacleSet) else 1  # MISSION_COUNT and two items
         assert len(signed) == len(unsigned) + frames * SIGNATURE_LEN, key
@@ -112,8 +116,8 @@ def test_every_fleet_message_round_trips_signed_and_decodes_as_it_does_unsigned(
 
 
 def test_frame_size_counts_the_signature_when_the_wire_signs():
-    for key, message in messages()[:6]:
-        for wire in (sender(2), sender(2, None)):
+    for key, source, message in messages()[:6]:
+        for wire in (sender(source), sender(source, None)):
             assert wire.frame_size(message) == len(wire.encode(message)), key
     assert sender(2).signed and not sender(2, None).signed
 
@@ -174,16 +178,16 @@ def reason(receiver: FleetWire, payload: bytes, key: str) -> str:
 
 
 def test_unsigned_frames_are_refused_once_signing_is_on():
-    receiver = sender(PHYSICS_SYSID)
-    for key, message in messages():
-        assert reason(receiver, sender(GCS_SYSID, None).encode(message), key) == "unsigned", key
+    receiver = sender(3)
+    for key, source, message in messages():
+        assert reason(receiver, sender(source, None).encode(message), key) == "unsigned", key
     assert receiver.rejections() == {"unsigned": len(messages()), "bad_signature": 0, "replay": 0, "stale": 0}
 
 
 def test_frames_signed_with_another_key_or_altered_are_refused():
-    receiver = sender(PHYSICS_SYSID)
-    for key, message in messages():
-        assert reason(receiver, sender(GCS_SYSID, OTHER_KEY).encode(message), key) == "bad_signature", key
+    receiver = sender(3)
+    for key, source, message in messages():
+        assert reason(receiver, sender(source, OTHER_KEY).encode(message), key) == "bad_signature", key
     key = keys.vehicle_key(FLEET, 2, keys.ACTUATOR)
     good = sender(2).encode(ActuatorCommand(2, 0.5, (1.0, 2.0)))
     for i in (5, 10, len(good) - 14, len(good) - 8, len(good) - 1):  # sysid, payload, CRC, timestamp, signature
@@ -205,6 +209,21 @@ def test_a_replayed_signed_frame_is_refused_and_so_is_an_older_one():
     assert reason(receiver, first, key) == "replay"
     assert reason(receiver, second, key) == "replay"
     assert receiver.rejections()["replay"] == 3
+
+
+def test_a_vehicles_frame_put_on_another_vehicles_key_is_refused_as_a_replay():
+    """Streams are per key, so without this check vehicle 1's commands could be sent again, one by one, on
+    vehicle 2's actuator key (a new stream there) and the physics would apply them to vehicle 1 again."""
+    receiver = sender(PHYSICS_SYSID)
+    vehicle = sender(1)
+    for t in (0.0, 0.01):
+        frame = vehicle.encode(ActuatorCommand(1, t, (1.0, 2.0, 3.0, 4.0)))
+        receiver.decode(frame, keys.vehicle_key(FLEET, 1, keys.ACTUATOR))
+        for stream in (keys.ACTUATOR, keys.POSITION, keys.HEARTBEAT):
+            assert reason(receiver, frame, keys.vehicle_key(FLEET, 2, stream)) == "replay", stream
+    heartbeat = sender(PHYSICS_SYSID).encode(HeartbeatMsg(PHYSICS_SYSID, 0, 4, 0))
+    assert reason(receiver, heartbeat, keys.vehicle_key(FLEET, 2, keys.HEARTBEAT)) == "replay"
+    assert receiver.decode(heartbeat, keys.vehicle_key(FLEET, PHYSICS_SYSID, keys.HEARTBEAT)).sysid == PHYSICS_SYSID
 
 
 def test_a_frame_without_the_key_cannot_move_a_streams_timestamp():

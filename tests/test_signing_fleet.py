@@ -5,7 +5,8 @@ session of the same router publishes on the fleet's own keys, each cycle:
 unsigned and wrongly signed actuator commands stamped for the tick the physics
 waits for, COMMAND_LONG mode changes to HOLD, leader setpoints 100 m off,
 fence snapshots and fence mission uploads, and replays of the genuine signed
-frames it overheard. The trajectories must be those of the run without it (the
+frames it overheard, on their own keys and (actuator commands) on another
+vehicle's. The trajectories must be those of the run without it (the
 in-memory run carrying the same wire values, which a lockstep distributed run
 equals to the last bit: tests/test_distributed.py), and the counters must show
 the refusals. Every wait is on a condition with a timeout.
@@ -81,7 +82,7 @@ class Rogue(threading.Thread):
         key = str(sample.key_expr)
         with self._lock:
             self._heard[key] = sample.payload.to_bytes()
-            if key.endswith("/" + keys.FENCE) and self._fence is None:
+            if key == keys.fleet_key(self.fleet_id, keys.FENCE) and self._fence is None:
                 self._fence = self._heard[key]
 
     def _attack(self) -> None:
@@ -129,6 +130,10 @@ class Rogue(threading.Thread):
                       gcs.encode(ObstacleSet(t, ((0.0, 0.0), (20.0, 0.0), (40.0, 0.0)))))
         for key, payload in heard.items():
             self._put(session, "replay", key, payload)
+            _, sender, stream = keys.parse_key(key)
+            if stream == keys.ACTUATOR:  # and on the next vehicle's key, where it would be a new stream
+                other = sorted(self.vehicles)[int(sender) % len(self.vehicles)]
+                self._put(session, "cross-key replay", keys.vehicle_key(fid, other, keys.ACTUATOR), payload)
         if fence is not None:
             self._put(session, "replay", keys.fleet_key(fid, keys.FENCE), fence)
 
@@ -156,6 +161,7 @@ def test_a_rogue_peer_changes_nothing_and_every_refusal_is_counted(tmp_path):
         for stream in ("actuator", "command", "mission", "leader", "fence"):
             assert rogue.sent[f"{kind} {stream}"] > 0, (kind, stream, dict(rogue.sent))
     assert rogue.sent["replay actuator"] > 0 and rogue.sent["replay leader"] > 0 and rogue.sent["replay fence"] > 0
+    assert rogue.sent["cross-key replay actuator"] > 0
 
     memory = run_in_memory(scenario, RunOptions(wire_fidelity=True), DURATION_S)
     assert result.metrics["lockstep_deadline_misses"] == 0
