@@ -123,13 +123,14 @@ def _checksum(data: bytes, crc_extra: bytes) -> int:
     return crc.crc
 
 
-def _frame(wire: Wire, payload: bytes, seq: int, sysid: int, compid: int, signer: Signer | None) -> bytes:
+def _frame(wire: Wire, payload: bytes, seq: int, sysid: int, compid: int, signer: Signer | None,
+           link_id: int | None = None) -> bytes:
     payload = payload.rstrip(b"\x00") or b"\x00"  # MAVLink 2 drops trailing zeros, keeps one byte
     flags = mavlink2.MAVLINK_IFLAG_SIGNED if signer is not None else 0
     header = _HEADER.pack(MAGIC_V2, len(payload), flags, 0, seq, sysid, compid, wire.msgid & 0xFFFF, wire.msgid >> 16)
     body = header[1:] + payload
     frame = header[:1] + body + _CHECKSUM.pack(_checksum(body, wire.crc_extra))
-    return frame if signer is None else frame + signer.block(frame)
+    return frame if signer is None else frame + signer.block(frame, link_id)
 
 
 def _signed(frame: bytes, crc_extra: int, signer: Signer) -> bytes:
@@ -237,11 +238,13 @@ class MavlinkCodec:
         self._sequences[sysid] = (seq + 1) & 0xFF
         return seq
 
-    def encode(self, message: Message) -> bytes:
-        """One MAVLink 2 frame of ``message``; CodecError for a message it cannot carry."""
+    def encode(self, message: Message, *, link_id: int | None = None) -> bytes:
+        """One MAVLink 2 frame of ``message``; CodecError for a message it cannot carry.
+
+        ``link_id``: the signature's link id, when not the signer's own."""
         wire, src, values = _wire_values(self.source_system, message)
         payload = _payload(wire, values, message)
-        return _frame(wire, payload, self._take_sequence(src), src, self.source_component, self.signer)
+        return _frame(wire, payload, self._take_sequence(src), src, self.source_component, self.signer, link_id)
 
     def decode(self, frame: bytes, *, sysid: int | None = None,
                state_type: type[UsvStateMsg] | type[UavStateMsg] | None = None) -> Message:

@@ -17,8 +17,8 @@ clock does (a lockstep fleet runs faster than real time).
 * ``unsigned`` and its message is not in :data:`ALLOWED_UNSIGNED`;
 * signed with a ``bad_signature`` (another key, or altered bytes);
 * a ``replay``: its timestamp is not newer than the last accepted one of its
-  stream, or it comes from another sysid than the one its channel belongs to
-  (a frame taken from one vehicle's key and put on another's);
+  stream, or it does not belong on its channel (:class:`Expected`: a frame
+  taken from one key and put on another);
 * ``stale``: the first frame of a stream, more than one minute (6,000,000
   units) behind the receiver's clock (the newer of its wall clock and the
   newest timestamp it accepted).
@@ -39,6 +39,7 @@ import struct
 import threading
 import time
 from collections.abc import Callable
+from typing import NamedTuple
 
 from pymavlink.dialects.v20 import common as mavlink2
 
@@ -46,6 +47,7 @@ from comms.mavlink_frames import CodecError
 
 __all__ = [
     "ALLOWED_UNSIGNED",
+    "Expected",
     "REASONS",
     "SIGNATURE_LEN",
     "SignatureRejected",
@@ -69,6 +71,14 @@ ALLOWED_UNSIGNED = frozenset({mavlink2.MAVLINK_MSG_ID_RADIO_STATUS})
 REASONS = ("unsigned", "bad_signature", "replay", "stale")
 
 _TIMESTAMP = struct.Struct("<Q")
+
+
+class Expected(NamedTuple):
+    """What a correctly signed frame on one channel must be; None: anything."""
+
+    source_system: int | None = None
+    link_id: int | None = None
+    message_ids: frozenset[int] | None = None
 
 
 class SignatureRejected(CodecError):
@@ -116,9 +126,14 @@ class Signer:
         """The timestamp of the newest block made (-1 before the first)."""
         return self._last
 
-    def block(self, frame: bytes) -> bytes:
-        """The 13 bytes to append to ``frame``: header (signed flag set), payload and CRC."""
-        tail = bytes((self.link_id,)) + _TIMESTAMP.pack(self.next_timestamp())[:6]
+    def block(self, frame: bytes, link_id: int | None = None) -> bytes:
+        """The 13 bytes to append to ``frame``: header (signed flag set), payload and CRC.
+
+        ``link_id`` overrides the signer's own (the physics signs each vehicle's
+        state with that vehicle's sysid); the timestamps rise across all of them.
+        """
+        link = self.link_id if link_id is None else link_id
+        tail = bytes((link,)) + _TIMESTAMP.pack(self.next_timestamp())[:6]
         h = self._hash.copy()
         h.update(frame)
         h.update(tail)
@@ -140,20 +155,20 @@ class Verifier:
         self.accepted_signed = 0
         self.accepted_unsigned = 0
 
-    def check(self, frame: bytes, channel: str, owner: int | None = None) -> None:
+    def check(self, frame: bytes, channel: str, expected: Expected | None = None) -> None:
         """Accept one frame that arrived on ``channel``, or raise SignatureRejected.
 
-        ``owner``, when given, is the only sysid that sends on ``channel``: a
-        correctly signed frame from another one is a replay from another channel.
+        A correctly signed frame that is not what ``expected`` says travels on
+        ``channel`` was taken from another channel: refused as a replay.
         CodecError (not a rejection) when the frame is too short or its length
         does not match its header; its CRC and payload are the codec's to check.
         """
         if len(frame) < 3:
             raise CodecError(f"truncated frame: {len(frame)} bytes")
         signed = frame[2] & IFLAG_SIGNED
-        expected = _HEADER_AND_CRC + frame[1] + (SIGNATURE_LEN if signed else 0)
-        if len(frame) != expected:
-            raise CodecError(f"frame of {len(frame)} bytes, its header announces {expected}")
+        length = _HEADER_AND_CRC + frame[1] + (SIGNATURE_LEN if signed else 0)
+        if len(frame) != length:
+            raise CodecError(f"frame of {len(frame)} bytes, its header announces {length}")
         msgid = frame[7] | frame[8] << 8 | frame[9] << 16
         if not signed:
             if msgid in self._allowed:
@@ -165,9 +180,9 @@ class Verifier:
         h.update(frame[:-6])
         if not hmac.compare_digest(h.digest()[:6], frame[-6:]):
             self._reject("bad_signature", f"message id {msgid} from sysid {frame[5]} on {channel}")
-        if owner is not None and frame[5] != owner:
-            self._reject("replay", f"a frame of sysid {frame[5]} on {channel}, which only sysid {owner} sends on")
         link_id = frame[-13]
+        if expected is not None:
+            self._check_expected(frame, msgid, link_id, channel, expected)
         timestamp = _TIMESTAMP.unpack(frame[-12:-6] + b"\x00\x00")[0]
         stream = (channel, link_id, frame[5], frame[6])
         with self._lock:
@@ -190,6 +205,15 @@ class Verifier:
         """Frames refused so far, per reason."""
         with self._lock:
             return dict(self._rejected)
+
+    def _check_expected(self, frame: bytes, msgid: int, link_id: int, channel: str, expected: Expected) -> None:
+        if expected.message_ids is not None and msgid not in expected.message_ids:
+            self._reject("replay", f"message id {msgid} does not travel on {channel}")
+        if expected.source_system is not None and frame[5] != expected.source_system:
+            self._reject("replay", f"a frame of sysid {frame[5]} on {channel}, where only "
+                                   f"sysid {expected.source_system} sends")
+        if expected.link_id is not None and link_id != expected.link_id:
+            self._reject("replay", f"link id {link_id} on {channel}, which takes link id {expected.link_id}")
 
     def _reject(self, reason: str, detail: str) -> None:
         with self._lock:

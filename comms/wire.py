@@ -12,11 +12,14 @@ encodes, with its source system as the link id (one link per process: every
 process has its own sysid), and :meth:`FleetWire.decode` first puts every frame
 of a payload through the :class:`comms.signing.Verifier` with the key as the
 channel: a frame it refuses raises :class:`comms.signing.SignatureRejected`
-(a CodecError), which the Zenoh bus counts as ``signature_rejected``. On a
-vehicle's own streams (actuator, position, telemetry, heartbeat, command ack,
-mission reply, its fence) only that sysid sends, so a signed frame from another
-one there was taken from another key: refused as a replay. Without a key the
-wire sends unsigned frames and reads signed ones unchecked.
+(a CodecError), which the Zenoh bus counts as ``signature_rejected``. Each key
+also says what may travel on it (:func:`expected_on`): its stream's message
+ids; on a vehicle's own streams (actuator, position, telemetry, heartbeat,
+command ack, mission reply, its fence) only that sysid sends; a state names no
+vehicle, so the physics signs each vehicle's state with that vehicle's sysid
+as the link id, and a state key takes only that link id. A signed frame that
+does not fit its key was taken from another key: refused as a replay. Without
+a key the wire sends unsigned frames and reads signed ones unchecked.
 """
 
 from __future__ import annotations
@@ -37,7 +40,7 @@ from comms.mavlink_codec import (
     frame_header,
 )
 from comms.messages import CommandAck, Message, ObstacleSet, UavStateMsg, UsvStateMsg, VehicleCommand
-from comms.signing import REASONS, SIGNATURE_LEN, Signer, Verifier
+from comms.signing import REASONS, SIGNATURE_LEN, Expected, Signer, Verifier
 
 if TYPE_CHECKING:
     from comms.signing_key import SigningKey
@@ -53,6 +56,20 @@ _SIGNED_FLAG = mavlink2.MAVLINK_IFLAG_SIGNED
 # Streams on fleet/<id>/<sysid>/... that only <sysid> itself sends.
 SENDER_KEYED = frozenset({keys.ACTUATOR, keys.POSITION, keys.TELEMETRY, keys.HEARTBEAT, keys.COMMAND_ACK,
                           keys.MISSION_REPLY, keys.FENCE})
+_MISSION_IDS = frozenset(cls.id for cls in mavlink2.mavlink_map.values() if cls.msgname.startswith("MISSION_"))
+STREAM_MESSAGE_IDS = {
+    keys.STATE: frozenset({mavlink2.MAVLINK_MSG_ID_ODOMETRY}),
+    keys.ACTUATOR: frozenset({mavlink2.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS}),
+    keys.POSITION: frozenset({mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED}),
+    keys.TELEMETRY: frozenset({mavlink2.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY}),
+    keys.HEARTBEAT: frozenset({mavlink2.MAVLINK_MSG_ID_HEARTBEAT}),
+    keys.COMMAND: frozenset({mavlink2.MAVLINK_MSG_ID_COMMAND_LONG}),
+    keys.COMMAND_ACK: frozenset({mavlink2.MAVLINK_MSG_ID_COMMAND_ACK}),
+    keys.LEADER: frozenset({mavlink2.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED}),
+    keys.FENCE: frozenset({mavlink2.MAVLINK_MSG_ID_MISSION_COUNT, mavlink2.MAVLINK_MSG_ID_MISSION_ITEM_INT}),
+    keys.MISSION: _MISSION_IDS,
+    keys.MISSION_REPLY: _MISSION_IDS,
+}
 
 
 class HeartbeatMsg(NamedTuple):
@@ -98,12 +115,12 @@ class FleetWire:
         """
         if self._verifier is None:
             return payload
-        owner = _owner(key)
+        expected = expected_on(key)
         if _one_frame(payload):
-            self._verifier.check(payload, key, owner)
+            self._verifier.check(payload, key, expected)
         else:
             for frame in split_frames(payload):
-                self._verifier.check(frame, key, owner)
+                self._verifier.check(frame, key, expected)
         return payload
 
     def encode(self, message: Message | HeartbeatMsg) -> bytes:
@@ -119,6 +136,8 @@ class FleetWire:
         if isinstance(message, CommandAck):
             return self.codec.encode_mavlink(mavlink2.MAVLink_command_ack_message(
                 message.command, message.result, 0, 0, message.target_sysid, 0))
+        if isinstance(message, (UsvStateMsg, UavStateMsg)):
+            return self.codec.encode(message, link_id=message.sysid)  # the state key takes only this link id
         return self.codec.encode(message)
 
     def round_trip(self, message: Message) -> Message:
@@ -189,13 +208,16 @@ class FleetWire:
         return ObstacleSet(0.0, centres_from_fence_items(messages[1:]))
 
 
-def _owner(key: str) -> int | None:
-    """The sysid that alone sends on ``key`` (a vehicle's own stream), else None."""
+def expected_on(key: str) -> Expected:
+    """What a signed frame on ``key`` must be: its stream's messages, from its own vehicle or link."""
     try:
         _, sender, stream = keys.parse_key(key)
     except ValueError as exc:
         raise CodecError(str(exc)) from None
-    return int(sender) if stream in SENDER_KEYED and sender.isdigit() else None
+    sysid = int(sender) if sender.isdigit() else None
+    return Expected(source_system=sysid if stream in SENDER_KEYED else None,
+                    link_id=sysid if stream == keys.STATE else None,
+                    message_ids=STREAM_MESSAGE_IDS.get(stream, frozenset()))
 
 
 def _one_frame(payload: bytes) -> bool:

@@ -226,6 +226,31 @@ def test_a_vehicles_frame_put_on_another_vehicles_key_is_refused_as_a_replay():
     assert receiver.decode(heartbeat, keys.vehicle_key(FLEET, PHYSICS_SYSID, keys.HEARTBEAT)).sysid == PHYSICS_SYSID
 
 
+def test_a_state_put_on_another_vehicles_state_key_is_refused_even_when_newer():
+    """A state names no vehicle: the physics signs each vehicle's with that vehicle's sysid as the link id,
+    and a state key takes only its own. Vehicle 2's newer state put on vehicle 1's key is refused."""
+    physics = sender(PHYSICS_SYSID)
+    receiver = sender(1)
+    one = physics.encode(UavStateMsg(1, 0.0, (1.0, 2.0, 3.0), (0.0,) * 3, (0.0,) * 3, (0.0,) * 3))
+    two = physics.encode(UsvStateMsg(2, 0.0, 3.0, -4.0, 0.5, 1.0, 0.0, 0.0))
+    assert (one[-13], two[-13]) == (1, 2)
+    receiver.decode(one, keys.vehicle_key(FLEET, 1, keys.STATE))
+    assert reason(receiver, two, keys.vehicle_key(FLEET, 1, keys.STATE)) == "replay"
+    assert sender(2).decode(two, keys.vehicle_key(FLEET, 2, keys.STATE)).x_m == 3.0
+
+
+def test_a_frame_moved_to_another_stream_of_its_sender_is_refused():
+    """Each stream carries its own messages: a vehicle's broadcast put on its actuator key, the leader
+    setpoint on the fence key, are replays."""
+    receiver = sender(PHYSICS_SYSID)
+    vehicle, gcs = sender(2), sender(GCS_SYSID)
+    position = vehicle.encode(PositionBroadcast(2, 0.0, 1.0, 2.0, 0.0, 0.0, 0.0))
+    assert reason(receiver, position, keys.vehicle_key(FLEET, 2, keys.ACTUATOR)) == "replay"
+    leader = gcs.encode(LeaderSetpoint(0.0, (0.0, 0.0), (1.0, 0.0), (0.0, 0.0)))
+    assert reason(receiver, leader, keys.fleet_key(FLEET, keys.FENCE)) == "replay"
+    assert receiver.rejections()["replay"] == 2
+
+
 def test_a_frame_without_the_key_cannot_move_a_streams_timestamp():
     """The signature is checked before the timestamp: a forged frame stamped at the end of time is refused
     and the sender's next frame still passes."""

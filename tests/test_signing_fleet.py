@@ -5,8 +5,9 @@ session of the same router publishes on the fleet's own keys, each cycle:
 unsigned and wrongly signed actuator commands stamped for the tick the physics
 waits for, COMMAND_LONG mode changes to HOLD, leader setpoints 100 m off,
 fence snapshots and fence mission uploads, and replays of the genuine signed
-frames it overheard, on their own keys and (actuator commands) on another
-vehicle's. The trajectories must be those of the run without it (the
+frames it overheard, on their own keys, on another vehicle's (actuator
+commands, states) and on another stream of their sender (its position
+broadcasts on its actuator key). The trajectories must be those of the run without it (the
 in-memory run carrying the same wire values, which a lockstep distributed run
 equals to the last bit: tests/test_distributed.py), and the counters must show
 the refusals. Every wait is on a condition with a timeout.
@@ -91,7 +92,7 @@ class Rogue(threading.Thread):
             return
         subs = []
         try:
-            for stream in (keys.ACTUATOR, keys.LEADER, keys.FENCE):
+            for stream in (keys.STATE, keys.ACTUATOR, keys.POSITION, keys.LEADER, keys.FENCE):
                 subs.append(session.declare_subscriber(f"fleet/{self.fleet_id}/*/{stream}", self._overhear))
             for _ in range(MAX_ROUNDS):
                 if self.stop.is_set():
@@ -128,12 +129,16 @@ class Rogue(threading.Thread):
                       gcs.encode(LeaderSetpoint(t, (100.0, -100.0), (5.0, 5.0), (0.0, 0.0))))
             self._put(session, kind, keys.fleet_key(fid, keys.FENCE),
                       gcs.encode(ObstacleSet(t, ((0.0, 0.0), (20.0, 0.0), (40.0, 0.0)))))
+        order = sorted(self.vehicles)
         for key, payload in heard.items():
-            self._put(session, "replay", key, payload)
             _, sender, stream = keys.parse_key(key)
-            if stream == keys.ACTUATOR:  # and on the next vehicle's key, where it would be a new stream
-                other = sorted(self.vehicles)[int(sender) % len(self.vehicles)]
-                self._put(session, "cross-key replay", keys.vehicle_key(fid, other, keys.ACTUATOR), payload)
+            if stream == keys.POSITION:  # on its sender's actuator key: newer than its last actuator frame
+                self._put(session, "cross-key replay", keys.vehicle_key(fid, int(sender), keys.ACTUATOR), payload)
+                continue
+            self._put(session, "replay", key, payload)
+            if stream in (keys.ACTUATOR, keys.STATE):  # and on another vehicle's key, where it is a new stream
+                other = order[(order.index(int(sender)) + 1) % len(order)]
+                self._put(session, "cross-key replay", keys.vehicle_key(fid, other, stream), payload)
         if fence is not None:
             self._put(session, "replay", keys.fleet_key(fid, keys.FENCE), fence)
 
@@ -161,7 +166,7 @@ def test_a_rogue_peer_changes_nothing_and_every_refusal_is_counted(tmp_path):
         for stream in ("actuator", "command", "mission", "leader", "fence"):
             assert rogue.sent[f"{kind} {stream}"] > 0, (kind, stream, dict(rogue.sent))
     assert rogue.sent["replay actuator"] > 0 and rogue.sent["replay leader"] > 0 and rogue.sent["replay fence"] > 0
-    assert rogue.sent["cross-key replay actuator"] > 0
+    assert rogue.sent["cross-key replay actuator"] > 0 and rogue.sent["cross-key replay state"] > 0
 
     memory = run_in_memory(scenario, RunOptions(wire_fidelity=True), DURATION_S)
     assert result.metrics["lockstep_deadline_misses"] == 0
