@@ -25,6 +25,7 @@ a key the wire sends unsigned frames and reads signed ones unchecked.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from functools import lru_cache
 from typing import TYPE_CHECKING, NamedTuple
 
 from pymavlink.dialects.v20 import common as mavlink2
@@ -208,6 +209,7 @@ class FleetWire:
         return ObstacleSet(0.0, centres_from_fence_items(messages[1:]))
 
 
+@lru_cache(maxsize=4096)  # bounded: keys come from the network
 def expected_on(key: str) -> Expected:
     """What a signed frame on ``key`` must be: its stream's messages, from its own vehicle or link."""
     try:

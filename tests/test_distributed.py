@@ -42,6 +42,8 @@ def test_distributed_lockstep_run_equals_the_in_memory_run(distributed):
     result, _ = distributed
     memory = run_in_memory(load_scenario(CASE1), RunOptions(wire_fidelity=True), EQUIVALENCE_S)
     assert result.metrics["lockstep_deadline_misses"] == 0
+    assert result.metrics["signing"]["enabled"]  # signed, and no frame of the fleet's own refused
+    assert result.metrics["signing"]["rejected_total"] == {"unsigned": 0, "bad_signature": 0, "replay": 0, "stale": 0}
     assert result.trajectory["t_s"].shape == memory.trajectory["t_s"].shape
     gap = np.abs(result.trajectory["position_m"] - memory.trajectory["position_m"]).max()
     assert gap <= 1e-6

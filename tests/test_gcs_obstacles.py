@@ -38,4 +38,5 @@ def test_buoy_added_during_the_mission_makes_the_nearest_vessel_deviate(tmp_path
     assert 3.0 <= distance.min() < 5.0  # inside the avoidance ring, outside R_olo
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["collisions"] == 0 and len(traj["obstacles_xy_m"]) == 3
+    assert set(metrics["signing"]["rejected_total"].values()) == {0}  # the signed uploads all passed
     assert traj["obstacles_since_s"][2] < traj["t_s"][int(np.argmin(distance))] - 5.0  # added well before the pass
