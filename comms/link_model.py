@@ -269,6 +269,11 @@ class Link:
         self._window: deque[tuple[float, int]] = deque()
         self._window_bits = 0
         self._peak_bits = 0
+        lat = config.latency
+        # no cap and no delay: a frame that is not lost arrives when offered, in offer order
+        self._direct = bucket is None and lat.latency_s == 0.0 and lat.jitter_s == 0.0
+        self._arrived: list[tuple[float, int, Any]] = []  # the direct path's (arrival, bits, payload)
+        self._bernoulli_p = config.loss.loss_probability if isinstance(config.loss, Bernoulli) else None
 
     # -- time ----------------------------------------------------------------------------------------
 
@@ -319,16 +324,21 @@ class Link:
             self._tokens = min(bucket.burst_bits, self._tokens + (now_s - self._tokens_at_s) * bucket.rate_bps)
             self._tokens_at_s = now_s
 
-    def _depart(self, item: _Pending, departure_s: float) -> None:
+    def _count_departure(self, departure_s: float, bits: int) -> None:
         c = self.counters
         c.departed += 1
-        c.bits_departed += item.bits
-        self._window.append((departure_s, item.bits))
-        self._window_bits += item.bits
+        c.bits_departed += bits
+        window = self._window
+        window.append((departure_s, bits))
+        self._window_bits += bits
         horizon = departure_s - self.config.rate_window_s
-        while self._window[0][0] <= horizon:
-            self._window_bits -= self._window.popleft()[1]
-        self._peak_bits = max(self._peak_bits, self._window_bits)
+        while window[0][0] <= horizon:
+            self._window_bits -= window.popleft()[1]
+        if self._window_bits > self._peak_bits:
+            self._peak_bits = self._window_bits
+
+    def _depart(self, item: _Pending, departure_s: float) -> None:
+        self._count_departure(departure_s, item.bits)
         lat = self.config.latency
         arrival_s = departure_s + lat.latency_s
         if lat.jitter_s > 0.0:
@@ -373,8 +383,55 @@ class Link:
                 self._queue.popleft()  # the oldest waiting frame (the new one itself when the limit is 0)
                 self.counters.queue_drops += 1
 
+    def offer_size(self, size_bytes: int, payload: Any, now_s: float) -> None:
+        """:meth:`offer` of a frame of ``size_bytes`` (an int > 0, not checked), fast when the
+        link neither caps nor delays; the same draws and counts as :meth:`offer`."""
+        if not self._direct:
+            self.offer(size_bytes, payload, now_s)
+            return
+        clock = self._clock_s
+        if clock is None:
+            self._start_s = now_s
+        elif not now_s >= clock:
+            self._tick(now_s)  # raises
+        self._clock_s = now_s
+        c = self.counters
+        c.offered += 1
+        self._offers += 1
+        p = self._bernoulli_p
+        if (self._loss_draw() < p) if p is not None else self._is_lost():
+            c.lost += 1
+            return
+        bits = 8 * size_bytes
+        c.departed += 1
+        c.bits_departed += bits
+        window = self._window
+        window.append((now_s, bits))
+        self._window_bits += bits
+        horizon = now_s - self.config.rate_window_s
+        while window[0][0] <= horizon:
+            self._window_bits -= window.popleft()[1]
+        if self._window_bits > self._peak_bits:
+            self._peak_bits = self._window_bits
+        self._arrived.append((now_s, bits, payload))
+
+    def arrivals_until(self, now_s: float) -> list[tuple[float, Any]]:
+        """(arrival time, payload) of every frame arrived by ``now_s`` and not yet returned, in arrival order."""
+        if self._arrived:
+            if self._clock_s is not None and now_s < self._clock_s:
+                self._tick(now_s)  # raises
+            self._clock_s = now_s
+            arrived, self._arrived = self._arrived, []
+            c = self.counters
+            c.delivered += len(arrived)
+            c.bits_delivered += sum(a[1] for a in arrived)
+            return [(a[0], a[2]) for a in arrived]
+        return [(d.arrival_s, d.payload) for d in self.deliver_timed_until(now_s)]
+
     def deliver_timed_until(self, now_s: float) -> list[Delivery]:
         """Every frame arrived by ``now_s`` (inclusive) and not yet returned, in arrival order."""
+        if self._arrived:
+            return [Delivery(a, a, a, p) for a, p in self.arrivals_until(now_s)]
         self._tick(now_s)
         out: list[Delivery] = []
         heap, c = self._in_flight, self.counters
@@ -399,12 +456,22 @@ class Link:
     # -- measures ------------------------------------------------------------------------------------
 
     @property
+    def clock_s(self) -> float | None:
+        """The latest sim time the link was told (None before the first call)."""
+        return self._clock_s
+
+    @property
+    def pending(self) -> bool:
+        """True while a frame is queued or in flight."""
+        return bool(self._arrived or self._in_flight or self._queue)
+
+    @property
     def queued(self) -> int:
         return len(self._queue)
 
     @property
     def in_flight(self) -> int:
-        return len(self._in_flight)
+        return len(self._in_flight) + len(self._arrived)
 
     @property
     def bps_mean(self) -> float:

@@ -24,14 +24,19 @@ MAV_STATE_CRITICAL = 5
 HEARTBEAT_PERIOD_S = 1.0
 
 
-def add_clock_arguments(parser: argparse.ArgumentParser, waits_for: str) -> None:
+VEHICLE_DEADLINE_MS = 500.0
+PHYSICS_DEADLINE_MS = 2 * VEHICLE_DEADLINE_MS  # a vehicle that waited its whole deadline still makes the tick
+
+
+def add_clock_arguments(parser: argparse.ArgumentParser, waits_for: str,
+                        deadline_ms: float = VEHICLE_DEADLINE_MS) -> None:
     """--fleet-id and the clock flags every fleet process takes; ``waits_for`` names what lockstep waits for."""
     parser.add_argument("--fleet-id", default="demo", help="fleet id in the key expressions (default: %(default)s)")
     clock = parser.add_mutually_exclusive_group()
     clock.add_argument("--lockstep", action="store_true", default=True, help="lockstep clock (the default)")
     clock.add_argument("--realtime", action="store_true", help="real-time clock")
     parser.add_argument("--speed", type=float, default=1.0, help="real-time speed factor (default: %(default)s)")
-    parser.add_argument("--deadline-ms", type=float, default=500.0,
+    parser.add_argument("--deadline-ms", type=float, default=deadline_ms,
                         help=f"lockstep: wall time to wait for {waits_for} (default: %(default)s)")
 
 

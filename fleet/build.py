@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
+from fleet.link_options import LinkSettings
 from fleet.scenario import Scenario
 from gcs.build import build_ground_control, leader_trajectory
 from sim.build import build_physics
@@ -23,6 +24,7 @@ class RunOptions:
     seed: int = 0
     fleet_id: str = "demo"
     wire_fidelity: bool = False
+    links: LinkSettings = field(default_factory=LinkSettings)
 
 
 def physics_for(s: Scenario, options: RunOptions) -> Physics:

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from fleet.build import RunOptions
+from fleet.link_options import add_link_arguments, link_settings, settings_scenario
 from fleet.output import prepare_folder, write_json_atomic, write_pictures, write_trajectory
 from fleet.progress import ProgressBar
 from fleet.run import RunResult, run_in_memory
@@ -49,6 +50,7 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-quantization", action="store_true", help="send the unquantized commands to the actuators")
     p.add_argument("--seed", type=int, default=0, help="seed of the scenario's [randomization] (default: %(default)s)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures and the .rrd recording")
+    add_link_arguments(p)
 
 
 def _positive_float(text: str) -> float:
@@ -62,7 +64,13 @@ def _positive_float(text: str) -> float:
 
 
 def _options(args: argparse.Namespace, controller: str) -> RunOptions:
-    return RunOptions(gains=args.gains, controller=controller, quantization=not args.no_quantization, seed=args.seed)
+    return RunOptions(gains=args.gains, controller=controller, quantization=not args.no_quantization, seed=args.seed,
+                      links=link_settings(args))
+
+
+def _load(args: argparse.Namespace) -> Scenario:
+    """The scenario with the command line's link settings."""
+    return settings_scenario(load_scenario(args.scenario), link_settings(args))
 
 
 def _run(args: argparse.Namespace, scenario: Scenario, controller: str) -> RunResult:
@@ -79,7 +87,7 @@ def _write_run_folder(args: argparse.Namespace, out: Path, scenario: Scenario, r
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    scenario = load_scenario(args.scenario)
+    scenario = _load(args)
     out = prepare_folder(args.out)
     _write_run_folder(args, out, scenario, _run(args, scenario, args.controller))
     return 0
@@ -88,11 +96,11 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_up(args: argparse.Namespace) -> int:
     from fleet.up import run_distributed
 
-    scenario = load_scenario(args.scenario)
+    scenario = _load(args)
     out = prepare_folder(args.out)
     fleet_id = args.fleet_id or f"up{os.getpid()}"
     options = RunOptions(gains=args.gains, controller=args.controller, quantization=not args.no_quantization,
-                         seed=args.seed, fleet_id=fleet_id)
+                         seed=args.seed, fleet_id=fleet_id, links=link_settings(args))
     print(f"fleet {fleet_id}: starting physics, {len(scenario.vehicles)} vehicles and the GCS", file=sys.stderr)
     print(f"fleet {fleet_id}: router on {args.listen}; e.g. gcs status {args.scenario} --fleet-id {fleet_id} "
           f"--mode client --connect {args.listen}", file=sys.stderr)
@@ -106,7 +114,7 @@ def cmd_up(args: argparse.Namespace) -> int:
 def cmd_compare(args: argparse.Namespace) -> int:
     from gcs.report.figures import draw_comparison_figures
 
-    scenario = load_scenario(args.scenario)
+    scenario = _load(args)
     out = prepare_folder(args.out)
     results = {}
     for controller in CONTROLLERS:

@@ -25,6 +25,7 @@ from typing import Any
 from comms.network import NetworkConfigError, NetworkOpenError, add_network_arguments, open_session, zenoh_config
 from fleet.build import RunOptions
 from fleet.errors import FleetError
+from fleet.link_options import add_link_arguments, link_settings, settings_scenario
 from fleet.scenario import GAIN_SET_NAMES, Scenario, load_scenario
 from fleet.topology import fleet_processes
 from vehicles.velocity_loop import CONTROLLERS
@@ -187,18 +188,21 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-quantization", action="store_true")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--fleet-id", default=COMPOSE_FLEET_ID)
+    add_link_arguments(p)
     args = p.parse_args(argv)
+    links = link_settings(args)
     try:
-        scenario = load_scenario(args.scenario)
+        scenario = settings_scenario(load_scenario(args.scenario), links)
     except FleetError as exc:
         print(f"fleet.compose: error: {exc}", file=sys.stderr)
         return 2
     options = RunOptions(gains=args.gains, controller=args.controller, quantization=not args.no_quantization,
-                         seed=args.seed, fleet_id=args.fleet_id)
+                         seed=args.seed, fleet_id=args.fleet_id, links=links)
     duration_s = scenario.time.duration_s if args.duration is None else args.duration
+    link_keys = {"profile", "loss", "burst", "latency_ms", "jitter_ms", "bandwidth_bps", "link_streams", "outage"}
     given = [f"--{k.replace('_', '-')}" + ("" if v is True else f" {v}") for k, v in vars(args).items()
-             if k != "scenario" and v != p.get_default(k)]
-    command = " ".join(["python -m fleet.compose", args.scenario, *given, "> docker-compose.yml"])
+             if k != "scenario" and k not in link_keys and v != p.get_default(k)]
+    command = " ".join(["python -m fleet.compose", args.scenario, *given, *links.to_argv(), "> docker-compose.yml"])
     sys.stdout.write(render_compose(SCENARIO_IN_CONTAINER, scenario, options, duration_s,
                                     scenario_on_host=args.scenario, command=command))
     return 0

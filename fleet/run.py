@@ -18,8 +18,10 @@ import numpy as np
 
 from comms.bus import MemoryBus
 from comms.messages import Message
-from comms.wire import RECORDER_SYSID, FleetWire
+from comms.link_plan import NodeLinks
+from comms.wire import PHYSICS_SYSID, RECORDER_SYSID, FleetWire
 from fleet import metrics
+from fleet.links import fleet_links, links_report
 from fleet.build import RunOptions, ground_control_for, leader_trajectory, physics_for, vehicle_for
 from fleet.scenario import Scenario
 from gcs.recorder import RecordedVehicle, Recorder
@@ -53,6 +55,10 @@ def run_in_memory(scenario: Scenario, options: RunOptions, duration_s: float | N
         leader_trajectory(scenario), scenario.known_model.usv_hand_point_distance_m, options.fleet_id,
     )
     recorder_inbox = _subscribe_all(bus, recorder.subscriptions())
+    links = fleet_links(scenario, options.seed)
+    if links is not None:
+        inboxes = [_through(links.receiver(v.sysid), inbox) for v, inbox in zip(scenario.vehicles, inboxes)]
+        physics_inbox = _through(links.receiver(PHYSICS_SYSID), physics_inbox)
     ticks = int(round(duration_s / scenario.time.control_period_s)) + 1
     report_every = max(1, ticks // 100)
     physics.warm_up()
@@ -63,12 +69,12 @@ def run_in_memory(scenario: Scenario, options: RunOptions, duration_s: float | N
     for k in range(ticks):
         t = physics.time_s
         _publish(bus, gcs.step(t))
-        heard = [drain() for drain in inboxes]
+        heard = [drain(t) for drain in inboxes]
         for node, inbox in zip(vehicles, heard):
-            _publish(bus, node.step(inbox))
+            _publish(bus, node.step(inbox, t))
         recorder.sample(t, recorder_inbox())
         if k < ticks - 1:
-            _publish(bus, physics.step(physics_inbox()))
+            _publish(bus, physics.step(physics_inbox(t)))
         if progress is not None and (k % report_every == 0 or k == ticks - 1):
             progress(k + 1, ticks)
     wall_s = time.perf_counter() - started
@@ -77,6 +83,8 @@ def run_in_memory(scenario: Scenario, options: RunOptions, duration_s: float | N
     result = run_metrics(scenario, options, traj, wall_s)
     result.update(ticks=ticks, messages_published=bus.published,
                   lockstep_deadline_misses=sum(v.missed_commands for v in physics.vehicles.values()))
+    if links is not None:
+        result.update(links_report(links.reports(), result["sim_time_s"]))
     return RunResult(traj, result)
 
 
@@ -107,18 +115,25 @@ def _wire_carry(s: Scenario) -> Callable[[Message], Message]:
     return FleetWire(RECORDER_SYSID, {v.sysid: v.kind for v in s.vehicles}).round_trip
 
 
-def _subscribe_all(bus: MemoryBus, key_exprs: list[str]) -> Callable[[], list[Message]]:
+def _subscribe_all(bus: MemoryBus, key_exprs: list[str]) -> Callable[..., list[Message]]:
+    """A drain of every subscription; it takes (and ignores) the sim time, as :func:`_through`'s does."""
     subs = [bus.subscribe(k) for k in key_exprs]
-    if len(subs) == 1:
-        return subs[0].drain
 
-    def drain() -> list[Message]:
+    def drain(_now_s: float = 0.0) -> list[Message]:
         out: list[Message] = []
         for s in subs:
             out.extend(s.drain())
         return out
 
     return drain
+
+
+def _through(links: NodeLinks, drain: Callable[..., list[Message]]) -> Callable[[float], list[Message]]:
+    """``drain``, with what it returns passed through the receiver's links at sim time ``now_s``."""
+    def filtered(now_s: float) -> list[Message]:
+        return links.filter(drain(), now_s)
+
+    return filtered
 
 
 def scenario_constants(s: Scenario) -> dict[str, np.ndarray]:

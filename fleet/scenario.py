@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from fleet.errors import ScenarioError
+from fleet.link_schema import LinksConfig, check_links
 from fleet.schema_reader import choice, nonnegative, positive, read_table, vector
 
 SCHEMA_VERSION = 1
@@ -270,6 +271,7 @@ class Scenario:
     randomization: RandomizationConfig
     gains: GainSets
     obstacles: tuple[ObstacleConfig, ...] = ()
+    links: LinksConfig = LinksConfig()
     source: str = ""
 
     def vehicle(self, name: str) -> VehicleConfig:
@@ -344,6 +346,7 @@ def _check_consistency(s: Scenario) -> None:
     kinds = [v.kind for v in s.vehicles]
     if kinds.count("uav") != 1 or kinds[0] != "uav":
         raise ScenarioError("vehicles", kinds, "exactly one UAV, listed first, then the USVs")
+    check_links(s.links, names)
     g = s.graph
     if sorted(g.agent_order) != sorted(names):
         raise ScenarioError("graph.agent_order", g.agent_order, f"must list every vehicle once: {names}")

@@ -25,13 +25,15 @@ def fleet_processes(scenario_path: Path | str, scenario: Scenario, options: RunO
     net = ("--fleet-id", options.fleet_id, "--mode", "client", "--connect", endpoint)
     clock = ("--realtime",) if realtime else ("--lockstep",)
     path = str(scenario_path)
-    processes = [FleetProcess("physics", "physics", ("sim", path, "--duration", repr(duration_s), "--seed",
-                                                     str(options.seed), "--speed", repr(speed), *clock, *net))]
+    links = options.links.to_argv()
+    seed = ("--seed", str(options.seed))
+    processes = [FleetProcess("physics", "physics", ("sim", path, "--duration", repr(duration_s), *seed,
+                                                     "--speed", repr(speed), *clock, *links, *net))]
     for v in scenario.vehicles:
         argv = ("vehicles", path, "--vehicle", v.name, "--gains", options.gains, "--controller", options.controller,
-                "--speed", repr(speed), *clock, *net)
+                "--speed", repr(speed), *seed, *clock, *links, *net)
         if not options.quantization:
             argv += ("--no-quantization",)
         processes.append(FleetProcess(v.name, v.kind, argv))
-    processes.append(FleetProcess("gcs", "gcs", ("gcs", "mission", "start", path, *net)))
+    processes.append(FleetProcess("gcs", "gcs", ("gcs", "mission", "start", path, *links, *net)))
     return processes

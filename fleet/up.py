@@ -34,6 +34,8 @@ from comms.zenoh_bus import ZenohBus
 from fleet.build import RunOptions, leader_trajectory
 from fleet.errors import FleetError
 from fleet.run import RunResult, run_metrics, scenario_constants
+from fleet.link_options import settings_scenario
+from fleet.links import fleet_links, links_report
 from fleet.scenario import load_scenario
 from fleet.topology import fleet_processes
 from gcs.recorder import RecordedVehicle, Recorder
@@ -57,6 +59,10 @@ class Child:
 class TickCollator:
     """Releases a tick's messages once every vehicle's state and telemetry of it are in.
 
+    A vehicle that computed nothing at a tick (its first state lost on an
+    impaired link) is done with it once its telemetry of a later tick is in;
+    ``finished`` (the run is over) releases every tick whose states are in.
+
     With ``telemetry_wait_ticks`` (real time, where a vehicle that falls behind
     skips states) a tick whose states are all in is also released once states
     that many ticks newer have arrived; the recorder then keeps the vehicle's
@@ -68,6 +74,7 @@ class TickCollator:
     pending: dict[int, list[Message]] = field(default_factory=lambda: defaultdict(list))
     next_tick: int = 0
     newest_state_tick: int = -1
+    newest_telemetry_tick: dict[int, int] = field(default_factory=dict)
     finished: bool = False
 
     def add(self, messages: list[Message]) -> None:
@@ -76,6 +83,8 @@ class TickCollator:
             self.pending[tick].append(m)
             if isinstance(m, (UsvStateMsg, UavStateMsg)):
                 self.newest_state_tick = max(self.newest_state_tick, tick)
+            elif isinstance(m, ControllerTelemetry):
+                self.newest_telemetry_tick[m.sysid] = max(self.newest_telemetry_tick.get(m.sysid, -1), tick)
 
     def ready(self) -> list[tuple[int, list[Message]]]:
         out = []
@@ -83,9 +92,10 @@ class TickCollator:
             msgs = self.pending.get(self.next_tick, [])
             states = {m.sysid for m in msgs if isinstance(m, (UsvStateMsg, UavStateMsg))}
             telemetry = {m.sysid for m in msgs if isinstance(m, ControllerTelemetry)}
-            waited = (self.telemetry_wait_ticks is not None
-                      and (self.finished or self.newest_state_tick - self.next_tick >= self.telemetry_wait_ticks))
-            if not (self.sysids <= states and (self.sysids <= telemetry or waited)):
+            done = all(s in telemetry or self.newest_telemetry_tick.get(s, -1) > self.next_tick for s in self.sysids)
+            waited = self.finished or (self.telemetry_wait_ticks is not None
+                                       and self.newest_state_tick - self.next_tick >= self.telemetry_wait_ticks)
+            if not (self.sysids <= states and (done or waited)):
                 return out
             out.append((self.next_tick, self.pending.pop(self.next_tick)))
             self.next_tick += 1
@@ -108,7 +118,7 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
 
     The router listens on ``endpoint`` (default: a free loopback port), where
     ``gcs`` and other tools can connect while the fleet runs."""
-    scenario = load_scenario(scenario_path)
+    scenario = settings_scenario(load_scenario(scenario_path), options.links)
     duration_s = scenario.time.duration_s if duration_s is None else duration_s
     endpoint = endpoint or f"tcp/127.0.0.1:{free_port()}"
     config = zenoh.Config()
@@ -166,6 +176,9 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
             if grace_deadline is not None and physics_done(children) and collator.telemetry_wait_ticks is not None:
                 collator.finished = True  # real time: nothing newer will come to wait for
             if (grace_deadline is not None and now > grace_deadline) or now - started > timeout_s:
+                collator.finished = True  # what is still held waits for nothing more
+                for tick, msgs in collator.ready():
+                    recorder.sample(tick * scenario.time.control_period_s, msgs)
                 break
         wall_s = time.monotonic() - started
     finally:
@@ -186,6 +199,8 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
     if collator.next_tick <= last_tick:
         raise FleetError(f"recorded {collator.next_tick} of {last_tick + 1} ticks; physics said: {children[0].stdout}")
     physics_counters = json.loads(children[0].stdout.strip().splitlines()[-1])
+    vehicle_reports = _vehicle_reports(children[1:-1])
+    links_enabled = fleet_links(scenario, options.seed) is not None
     traj = recorder.arrays()
     traj.update(scenario_constants(scenario))
     traj["obstacles_xy_m"] = np.array(list(obstacle_since), dtype=float).reshape(-1, 2)
@@ -195,8 +210,11 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
                    lockstep_deadline_misses=physics_counters["lockstep_deadline_misses"],
                    launcher_wall_time_s=wall_s, physics_transport=physics_counters["transport"],
                    tlog_frames=tlog.frames if tlog is not None else None,
-                   vehicles=_vehicle_reports(children[1:-1]),
-                   links=frames.links(metrics["sim_time_s"]))
+                   vehicles=vehicle_reports,
+                   frames_by_source=frames.links(metrics["sim_time_s"]))
+    if links_enabled:
+        metrics.update(links_report([physics_counters.get("links", {}),
+                                     *(r.get("links", {}) for r in vehicle_reports.values())], metrics["sim_time_s"]))
     return RunResult(traj, metrics)
 
 

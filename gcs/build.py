@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from fleet.link_rates import leader_rate_hz
 from fleet.scenario import Scenario
 from gcs.leader import GroundControl, LeaderTrajectory
 
@@ -15,6 +16,6 @@ def leader_trajectory(s: Scenario) -> LeaderTrajectory:
 
 def build_ground_control(s: Scenario, fleet_id: str) -> GroundControl:
     """The GCS node streaming the scenario's leader and fence."""
-    return GroundControl(leader_trajectory(s), s.leader.setpoint_rate_hz,
+    return GroundControl(leader_trajectory(s), leader_rate_hz(s),
                          [(tuple(o.position_m), o.appear_at_s) for o in s.obstacles], fleet_id,
                          s.time.control_period_s)

@@ -18,6 +18,7 @@ from pathlib import Path
 
 from comms.network import NetworkConfigError, NetworkOpenError, add_network_arguments
 from fleet.errors import FleetError
+from fleet.link_options import add_link_arguments
 from gcs.obstacles import finite
 
 ACTIONS = ("arm", "disarm", "hold", "resume")
@@ -44,6 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
     shape.add_argument("--waypoints", type=Path, metavar="FILE", help="CSV t_s,x_m,y_m, straight lines between")
     start.add_argument("--origin", nargs=2, type=finite, default=(0.0, 0.0), metavar=("X", "Y"),
                        help="start of --line/--sine in m (default: 0 0)")
+    add_link_arguments(start)  # the fleet's link settings: the leader rate is fitted to the leader links' cap
     status = groups.add_parser("status", help="live table of the fleet")
     _common(status)
     status.add_argument("--once", action="store_true", help="listen for --seconds, print one table, exit")

@@ -20,6 +20,7 @@ from comms.mission_protocol import FenceUploader
 from comms.runtime import MAV_STATE_ACTIVE, ProcessBus
 from comms.schedule import tick_of
 from comms.wire import GCS_SYSID
+from fleet.link_options import link_settings, settings_scenario
 from fleet.scenario import load_scenario
 from gcs.build import build_ground_control
 from gcs.fence_link import FenceTransfers
@@ -50,7 +51,7 @@ def _upload(uploads: FenceTransfers, kinds: dict[int, str], centres, radius_m: f
 
 
 def start(args: argparse.Namespace) -> int:
-    scenario = load_scenario(args.scenario)
+    scenario = settings_scenario(load_scenario(args.scenario), link_settings(args))
     gcs = build_ground_control(scenario, args.fleet_id)
     trajectory = chosen_trajectory(args)
     if trajectory is not None:

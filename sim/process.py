@@ -22,10 +22,12 @@ from pymavlink.dialects.v20 import common as mavlink2
 from comms import keys
 from comms.messages import ActuatorCommand
 from comms.network import NetworkConfigError, NetworkOpenError, add_network_arguments
-from comms.runtime import MAV_STATE_ACTIVE, ProcessBus, add_clock_arguments
+from comms.runtime import MAV_STATE_ACTIVE, PHYSICS_DEADLINE_MS, ProcessBus, add_clock_arguments
 from comms.wire import GCS_SYSID, PHYSICS_SYSID, HeartbeatMsg
 from comms.zenoh_bus import ZenohSubscription
 from fleet.errors import FleetError
+from fleet.link_options import add_link_arguments, link_settings, settings_scenario
+from fleet.links import node_links
 from fleet.scenario import load_scenario
 from sim.build import build_physics
 
@@ -34,8 +36,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m sim", description="The fleet's physics process.")
     p.add_argument("scenario", help="scenario file (TOML)")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="sim seconds (default: the scenario's)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the scenario's [randomization] (default: 0)")
-    add_clock_arguments(p, "a tick's commands")
+    p.add_argument("--seed", type=int, default=0, help="seed of the scenario's [randomization] and of the link "
+                   "model (default: 0)")
+    add_link_arguments(p)
+    add_clock_arguments(p, "a tick's commands", PHYSICS_DEADLINE_MS)
     p.add_argument("--startup-timeout", type=float, default=60.0, metavar="S",
                    help="wall time to wait for every process's HEARTBEAT (default: %(default)s)")
     add_network_arguments(p)
@@ -43,8 +47,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 
 def run(args: argparse.Namespace) -> dict:
-    scenario = load_scenario(args.scenario)
+    scenario = settings_scenario(load_scenario(args.scenario), link_settings(args))
     physics = build_physics(scenario, args.seed, args.fleet_id)
+    links = node_links(scenario, args.seed, PHYSICS_SYSID)
     physics.warm_up()
     kinds = {v.sysid: v.kind for v in scenario.vehicles}
     duration_s = scenario.time.duration_s if args.duration is None else args.duration
@@ -68,7 +73,8 @@ def run(args: argparse.Namespace) -> dict:
                 _sleep_until(started + (t + physics.dt_s) / args.speed, node)
             else:
                 commands.wait(lambda pending, t=t: _all_stamped(pending, t, kinds), args.deadline_ms / 1000.0)
-            for key, msg in physics.step(commands.drain()):
+            received = commands.drain()
+            for key, msg in physics.step(received if links is None else links.filter(received, t)):
                 node.bus.publish(key, msg)
             node.heartbeat()
         wall_s = time.perf_counter() - started
@@ -78,6 +84,7 @@ def run(args: argparse.Namespace) -> dict:
             "ticks": physics.tick,
             "lockstep_deadline_misses": sum(v.missed_commands for v in physics.vehicles.values()),
             "transport": node.bus.totals(),
+            "links": {} if links is None else links.report(),
         }
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from fleet.link_rates import broadcast_rate_hz
 from fleet.scenario import GainSet, Scenario, VehicleConfig
 from vehicles.altitude import AltitudeGains
 from vehicles.attitude import AttitudeGains
@@ -136,7 +137,7 @@ def vehicle_setup(scenario: Scenario, name: str, gains_name: str, controller: st
         anti_windup=gains.smc_anti_windup,
         position_step_m=q.neighbour_position_step_m,
         velocity_step_m_s=q.neighbour_velocity_step_m_s,
-        broadcast_period_s=1.0 / scenario.communication.position_broadcast_rate_hz,
+        broadcast_period_s=1.0 / broadcast_rate_hz(scenario, me.sysid),
         control_period_s=scenario.time.control_period_s,
         usv_surge_mass_kg=km.usv_surge_mass_kg,
         usv_yaw_inertia_kg_m2=km.usv_yaw_inertia_kg_m2,

@@ -74,9 +74,11 @@ class FormationGuidance:
         self.last_error: tuple[float, float] = (0.0, 0.0)
 
     def heard(self, sysid: int, time_s: float, x_m: float, y_m: float, vx_m_s: float, vy_m_s: float) -> None:
-        """Record a position broadcast (own broadcasts are ignored)."""
+        """Record a position broadcast (own broadcasts, and reports older than the one held, are ignored)."""
         if sysid != self.role.sysid:
-            self.reports[sysid] = (time_s, x_m, y_m, vx_m_s, vy_m_s)
+            held = self.reports.get(sysid)
+            if held is None or time_s >= held[0]:
+                self.reports[sysid] = (time_s, x_m, y_m, vx_m_s, vy_m_s)
 
     def refresh(self, time_s: float) -> None:
         """Others' positions now: each report moved on by its velocity times its age

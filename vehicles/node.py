@@ -2,7 +2,11 @@
 
 A node's :meth:`step` takes the messages received since its last step and
 returns ``(key, message)`` pairs to publish. It acts on the newest state
-message; with none, it only files what it heard.
+message; with none, it only files what it heard, unless told the tick's sim
+time: then it acts on the last state heard, as an autopilot whose sensor
+sample was lost runs its loop on the last one (a zero-order hold). A state,
+setpoint or neighbour report older than one already heard (reordered on a
+link) is not used.
 """
 
 from __future__ import annotations
@@ -65,6 +69,7 @@ class VehicleNode:
         self.failsafe: str | None = None
         self.hold_point: tuple[float, float] | None = None
         self.last_time_s: float | None = None
+        self.last_state: object | None = None
         self.broadcast_every = every_ticks(1.0 / setup.broadcast_period_s, setup.control_period_s)
         self.actuator_key = keys.vehicle_key(fleet_id, sysid, keys.ACTUATOR)
         self.position_key = keys.vehicle_key(fleet_id, sysid, keys.POSITION)
@@ -88,23 +93,30 @@ class VehicleNode:
             keys.vehicle_key(fleet_id, self.sysid, keys.COMMAND),
         ]
 
-    def step(self, inbox: list[Message]) -> list[tuple[str, Message]]:
+    def step(self, inbox: list[Message], now_s: float | None = None) -> list[tuple[str, Message]]:
+        """Act on the newest state heard; with ``now_s`` (the tick's sim time), act at ``now_s``
+        even when this tick's state sample was lost, on the last one heard (a zero-order hold)."""
         state = None
         acks: list[tuple[str, Message]] = []
         for msg in inbox:
             if isinstance(msg, PositionBroadcast):
                 self.guidance.heard(msg.sysid, msg.time_s, msg.x_m, msg.y_m, msg.vx_m_s, msg.vy_m_s)
             elif isinstance(msg, self.state_type):
-                state = msg
+                if state is None or msg.time_s >= state.time_s:
+                    state = msg
             elif isinstance(msg, LeaderSetpoint):
-                self.leader = msg
+                if self.leader is None or msg.time_s >= self.leader.time_s:
+                    self.leader = msg  # a reordered, older setpoint is not taken
             elif isinstance(msg, ObstacleSet):
                 self.set_obstacles(msg.centres_m)
             elif isinstance(msg, VehicleCommand) and msg.target_sysid == self.sysid:
                 acks.append((self.ack_key, CommandAck(self.sysid, msg.command, self._execute(msg), msg.source_sysid)))
-        if state is None:
+        if state is not None and (self.last_state is None or state.time_s >= self.last_state.time_s):
+            self.last_state = state
+        if self.last_state is None or (state is None and now_s is None):
             return acks
-        t = state.time_s
+        t = self.last_state.time_s if now_s is None else now_s
+        state = self.last_state if self.last_state.time_s == t else self.last_state._replace(time_s=t)
         dt = self.setup.control_period_s if self.last_time_s is None else t - self.last_time_s
         self.last_time_s = t
         raw, velocity_command, position, velocity = self.control(state, dt)

@@ -25,6 +25,9 @@ from comms.schedule import every_ticks
 from comms.wire import COMPONENT_ID
 from comms.zenoh_bus import ZenohSubscription
 from fleet.errors import FleetError
+from fleet.link_options import add_link_arguments, link_settings, settings_scenario
+from fleet.link_rates import leader_rate_hz
+from fleet.links import node_links
 from fleet.scenario import GAIN_SET_NAMES, load_scenario
 from vehicles.build import build_vehicle
 from comms.messages import ObstacleSet
@@ -46,6 +49,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--gains", choices=GAIN_SET_NAMES, default="default", help="gain set (default: %(default)s)")
     p.add_argument("--controller", choices=CONTROLLERS, default="proposed", help="(default: %(default)s)")
     p.add_argument("--no-quantization", action="store_true", help="send unquantized actuator commands")
+    p.add_argument("--seed", type=int, default=0, help="seed of the run's link model (default: %(default)s)")
+    add_link_arguments(p)
     add_clock_arguments(p, "a tick's inputs (real time: compute on each state with what has arrived)")
     add_network_arguments(p)
     return p.parse_args(argv)
@@ -64,7 +69,7 @@ def _vehicle_name(scenario, args: argparse.Namespace) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    scenario = load_scenario(args.scenario)
+    scenario = settings_scenario(load_scenario(args.scenario), link_settings(args))
     name = _vehicle_name(scenario, args)
     node = build_vehicle(scenario, name, args.fleet_id, args.gains, args.controller, not args.no_quantization)
     me = scenario.vehicle(name)
@@ -72,8 +77,9 @@ def run(args: argparse.Namespace) -> int:
     period = scenario.time.control_period_s
     inbox = LockstepInbox(
         me.sysid, node.state_type, set(kinds), node.setup.role.leader_weight > 0, period,
-        node.broadcast_every, every_ticks(scenario.leader.setpoint_rate_hz, period),
+        node.broadcast_every, every_ticks(leader_rate_hz(scenario), period),
     )
+    links = node_links(scenario, args.seed, me.sysid)
     node.warm_up()
     misses = 0
     timing = ControlTiming(period, args.speed if args.realtime else None)
@@ -101,11 +107,15 @@ def run(args: argparse.Namespace) -> int:
             if not args.realtime and not _wait_complete(inbox, subs, t, args.deadline_ms / 1000.0):
                 misses += 1
             timing.record(t, time.perf_counter())
-            for key, msg in node.step(inbox.take(t)):
+            heard = inbox.take(t)
+            for key, msg in node.step(heard if links is None else links.filter(heard, t), t):
                 proc.bus.publish(key, msg)
             proc.custom_mode = int(Mode.HOLD if node.failsafe else node.mode)
             proc.system_status = MAV_STATE_CRITICAL if node.failsafe else MAV_STATE_ACTIVE
-    print(json.dumps({"vehicle": name, "lockstep_input_misses": misses, **timing.summary()}), flush=True)
+    report = {"vehicle": name, "lockstep_input_misses": misses, **timing.summary()}
+    if links is not None:
+        report["links"] = links.report()
+    print(json.dumps(report), flush=True)
     return 0
 
 
