@@ -503,9 +503,10 @@ class LinkProfile:
 
 
 def _radio(rate_bps: float, loss: float, latency_s: float, jitter_s: float, queue: int) -> LinkConfig:
-    """A serial-style radio: Bernoulli loss, in-order delivery, a bucket two maximal frames deep."""
+    """A serial-style radio: Bernoulli loss, in-order delivery, a bucket one maximal frame deep
+    (so no window of W carries more than rate * W + 2,240 bits)."""
     return LinkConfig(Bernoulli(loss), LatencyModel(latency_s, jitter_s, preserve_order=True),
-                      TokenBucket(rate_bps, 2 * 8 * MAX_FRAME_LEN, queue))
+                      TokenBucket(rate_bps, 8 * MAX_FRAME_LEN, queue))
 
 
 PROFILES: Mapping[str, LinkProfile] = {p.name: p for p in (

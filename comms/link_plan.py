@@ -100,8 +100,10 @@ class LinkPlan:
     def fitted_rate_hz(self, stream: str, sender: int, receivers: Iterable[int], frame_bytes: int,
                        nominal_rate_hz: float, budget_share: float) -> float:
         """The sender's rate on ``stream``: nominal, or what ``budget_share`` of the tightest
-        bandwidth cap on its links to ``receivers`` carries of ``frame_bytes`` frames."""
+        bandwidth cap on its links to ``receivers`` carries of ``frame_bytes`` frames (0: always nominal)."""
         rate = nominal_rate_hz
+        if budget_share <= 0.0:
+            return rate
         for receiver in receivers:
             bucket = self.config(stream, sender, receiver).bandwidth
             if bucket is not None:

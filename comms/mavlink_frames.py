@@ -23,7 +23,7 @@ PositionBroadcast   LOCAL_POSITION_NED            x, y, z = y, x, -z; vx, vy = v
 LeaderSetpoint      SET_POSITION_TARGET_LOCAL_NED LOCAL_NED, target 0/0 (broadcast), type_mask
                                                   YAW_IGNORE | YAW_RATE_IGNORE; z, vz, afz = 0
 ControllerTelemetry DEBUG_FLOAT_ARRAY             name "ctrl", array_id 1, data = [n_raw, n_q,
-                                                  raw..., quantized..., v_north, v_east], rest 0
+                                                  raw..., quantized..., v_north, v_east, mode], rest 0
 ObstacleSet         MISSION_ITEM_INT, one a zone  see :func:`fence_items` (mission protocol)
 =================== ============================= ==============================================
 
@@ -229,7 +229,7 @@ def euler_rates_from_body_rates(roll_rad: float, pitch_rad: float, p: float, q: 
 MAX_ACTUATOR_CHANNELS = 16
 TELEMETRY_NAME = "ctrl"
 TELEMETRY_ARRAY_ID = 1
-TELEMETRY_CAPACITY = 58 - 4  # DEBUG_FLOAT_ARRAY data[58] less two counts and two velocity components
+TELEMETRY_CAPACITY = 58 - 5  # DEBUG_FLOAT_ARRAY data[58] less two counts, two velocity components, the mode
 LEADER_TYPE_MASK = mavlink2.POSITION_TARGET_TYPEMASK_YAW_IGNORE | mavlink2.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
 ACTUATOR_MODE = mavlink2.MAV_MODE_FLAG_SAFETY_ARMED | mavlink2.MAV_MODE_FLAG_HIL_ENABLED
 MIN_COS_PITCH = 1e-4  # a UAV pitch up to pi/2 - 1e-4 rad travels
@@ -400,7 +400,7 @@ def _to_telemetry(source_system: int, m: ControllerTelemetry) -> tuple[Wire, int
     vx, vy = m.velocity_command_m_s
     if len(raw) + len(quantized) > TELEMETRY_CAPACITY:
         raise CodecError(f"{len(raw)} + {len(quantized)} command values, DEBUG_FLOAT_ARRAY holds {TELEMETRY_CAPACITY}")
-    data = (float(len(raw)), float(len(quantized)), *raw, *quantized, vy, vx)
+    data = (float(len(raw)), float(len(quantized)), *raw, *quantized, vy, vx, float(m.mode))
     return DEBUG_FLOAT_ARRAY, valid_id(m.sysid, "ControllerTelemetry.sysid"), (
         _usec(m.time_s), TELEMETRY_ARRAY_ID, _TELEMETRY_NAME_B, *data, *(0.0,) * (58 - len(data)))
 
@@ -414,8 +414,12 @@ def _from_telemetry(v: tuple, src: int, sysid: Any, state_type: Any) -> Message:
         raise CodecError(f"controller telemetry with counts {n_raw!r}, {n_q!r}")
     a = 5 + int(n_raw)
     b = a + int(n_q)
+    mode = v[b + 2]
+    if not (mode.is_integer() and 0 <= mode <= 255):
+        raise CodecError(f"controller telemetry with mode {mode!r}")
     return ControllerTelemetry(sysid=src, time_s=v[0] / 1e6, command_raw=tuple(v[5:a]),
-                               command_quantized=tuple(v[a:b]), velocity_command_m_s=(v[b + 1], v[b]))
+                               command_quantized=tuple(v[a:b]), velocity_command_m_s=(v[b + 1], v[b]),
+                               mode=int(mode))
 
 
 TO_WIRE: dict[type, Any] = {

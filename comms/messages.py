@@ -83,6 +83,7 @@ class ControllerTelemetry(NamedTuple):
     command_raw: tuple[float, ...]
     command_quantized: tuple[float, ...]
     velocity_command_m_s: tuple[float, float]
+    mode: int = 1  # the mode it flew in (comms.modes.Mode; HOLD during a failsafe)
 
 
 class VehicleCommand(NamedTuple):

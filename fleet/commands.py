@@ -14,6 +14,7 @@ from fleet.output import prepare_folder, write_json_atomic, write_pictures, writ
 from fleet.progress import ProgressBar
 from fleet.run import RunResult, run_in_memory
 from fleet.scenario import GAIN_SET_NAMES, Scenario, load_scenario
+from fleet.stress import add_stress_command
 from vehicles.velocity_loop import CONTROLLERS
 
 
@@ -38,9 +39,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     up.add_argument("--listen", default="tcp/127.0.0.1:7447", metavar="ENDPOINT",
                     help="where the fleet's Zenoh router listens, for gcs and other tools (default: %(default)s)")
     up.set_defaults(handler=cmd_up)
+    add_stress_command(sub, _add_run_options, _positive_int)
 
 
-def _add_run_options(p: argparse.ArgumentParser) -> None:
+def _add_run_options(p: argparse.ArgumentParser, links: bool = True) -> None:
     p.add_argument("scenario", type=Path, help="scenario file (TOML), e.g. scenarios/case1.toml")
     p.add_argument("--out", type=Path, required=True, help="run folder to write")
     p.add_argument("--duration", type=_positive_float, default=None, metavar="S",
@@ -50,7 +52,18 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-quantization", action="store_true", help="send the unquantized commands to the actuators")
     p.add_argument("--seed", type=int, default=0, help="seed of the scenario's [randomization] (default: %(default)s)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures and the .rrd recording")
-    add_link_arguments(p)
+    if links:
+        add_link_arguments(p)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {text!r}")
+    return value
 
 
 def _positive_float(text: str) -> float:
@@ -149,6 +162,10 @@ def print_summary(result: RunResult, out: Path, pictures: list[Path]) -> None:
         f"metrics:    {out / 'metrics.json'}",
         f"trajectory: {out / 'trajectory.npz'}",
     ]
+    for stream, t in (m.get("link_streams") or {}).items():
+        lines.insert(-2, f"links {stream}: {100 * t['delivered_ratio']:.1f} % delivered over {t['links']} links "
+                         f"(lost {t['lost']}, of which cut {t['cut']}, queue drops {t['queue_drops']}; "
+                         f"busiest link peak {t['bps_peak_max']:.0f} bit/s)")
     if pictures:
         lines.append(f"figures:    {out}/fig*.png ({len(pictures) - 1} PNG), recording: {out / 'recording.rrd'}")
     print("\n".join(lines), file=sys.stdout)

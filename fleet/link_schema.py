@@ -50,7 +50,7 @@ class ProfileConfig:
     jitter_s: float = dataclasses.field(default=0.0, metadata={"check": "nonnegative"})
     preserve_order: bool = False
     rate_bps: float = dataclasses.field(default=0.0, metadata={"check": "nonnegative"})
-    burst_bits: float = dataclasses.field(default=4480.0, metadata={"check": "positive"})
+    burst_bits: float = dataclasses.field(default=2240.0, metadata={"check": "positive"})  # one 280-byte frame
     queue_limit_frames: int = dataclasses.field(default=8, metadata={"check": "nonnegative"})
 
     def link_config(self, rate_window_s: float) -> LinkConfig:
@@ -101,7 +101,8 @@ class OutageConfig:
 
 @dataclass(frozen=True, slots=True)
 class LinksConfig:
-    """Profile per stream class; ``budget_share``: a sender plans at most this share of a capped link's rate."""
+    """Profile per stream class; ``budget_share``: a sender plans at most this share of a capped link's rate
+    (0: it sends at its nominal rate whatever the cap, and the queue overflows)."""
 
     state: str = "perfect"
     actuator: str = "perfect"

@@ -8,8 +8,9 @@ from tqdm import tqdm
 
 
 class ProgressBar:
-    def __init__(self, label: str) -> None:
+    def __init__(self, label: str, unit: str = "tick") -> None:
         self.label = label
+        self.unit = unit
         self._bar: tqdm | None = None
 
     def __enter__(self) -> ProgressBar:
@@ -17,7 +18,7 @@ class ProgressBar:
 
     def update(self, done: int, total: int) -> None:
         if self._bar is None:
-            self._bar = tqdm(total=total, desc=self.label, unit="tick", file=sys.stderr,
+            self._bar = tqdm(total=total, desc=self.label, unit=self.unit, file=sys.stderr,
                              disable=not sys.stderr.isatty(), leave=False)
         self._bar.update(done - self._bar.n)
 

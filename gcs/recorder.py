@@ -78,6 +78,7 @@ class Recorder:
         raw = np.full((len(t), len(self.vehicles), CHANNELS), np.nan)
         quant = np.full_like(raw, np.nan)
         vcmd = np.full((len(t), len(self.vehicles), 2), np.nan)
+        mode = np.full((len(t), len(self.vehicles)), -1, dtype=np.int16)
         for k, r in enumerate(self._rows):
             for i, (_, tel) in enumerate(r[2]):
                 if tel is not None:
@@ -85,6 +86,7 @@ class Recorder:
                     raw[k, i, :n] = tel.command_raw
                     quant[k, i, :n] = tel.command_quantized
                     vcmd[k, i] = tel.velocity_command_m_s
+                    mode[k, i] = tel.mode
         offsets = np.array([v.offset_m for v in self.vehicles])
         err_xy = poses[:, :, 0:2] - offsets[None, :, :] - leader[:, None, :]
         return {
@@ -101,5 +103,6 @@ class Recorder:
             "leader_position_m": leader,
             "command": raw,
             "command_quantized": quant,
+            "mode": mode,
             "command_channels": np.array([UAV_CHANNELS if v.kind == "uav" else USV_CHANNELS for v in self.vehicles]),
         }

@@ -129,7 +129,8 @@ class VehicleNode:
         quantized = quantize_all(raw, self.setup.actuator_steps)
         out: list[tuple[str, Message]] = [*acks,
             (self.actuator_key, ActuatorCommand(self.sysid, t, quantized)),
-            (self.telemetry_key, ControllerTelemetry(self.sysid, t, raw, quantized, velocity_command)),
+            (self.telemetry_key, ControllerTelemetry(self.sysid, t, raw, quantized, velocity_command,
+                                                     int(Mode.HOLD if self.failsafe else self.mode))),
         ]
         if is_due(tick_of(t, self.setup.control_period_s), self.broadcast_every):
             step = self.setup.position_step_m

@@ -1,0 +1,63 @@
+"""``fleet stress``: a small grid end to end, its outputs, and its exit code as a safety gate."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+
+from tests.helpers import CASE1
+
+
+def _stress(*args: str, timeout_s: float = 120.0) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "fleet.cli", "stress", CASE1, *args], capture_output=True,
+                          text=True, timeout=timeout_s)
+
+
+def test_a_small_grid_writes_json_csv_figures_and_a_table(tmp_path):
+    out = tmp_path / "sweep"
+    done = _stress("--loss", "0,0.3", "--bandwidth-bps", "9600,2400", "--duration", "4", "--jobs", "2",
+                   "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    runs = json.loads((out / "stress.json").read_text())["runs"]
+    assert [(r["loss"], r["bandwidth_bps"]) for r in runs] == [(0.0, 9600.0), (0.0, 2400.0), (0.3, 9600.0),
+                                                                (0.3, 2400.0)]
+    for r in runs:
+        assert {"formation_error_rms_mean_m", "min_separation_m", "links", "link_streams", "seed"} <= set(r)
+        assert r["unsafe"] == []
+    lossy = runs[2]["link_streams"]["neighbour"]
+    assert 0.2 < lossy["lost"] / lossy["sent"] < 0.4  # 0.3 configured; 8,000 frames over 4 s
+    with (out / "stress.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 4 and float(rows[2]["delivered_ratio"]) < float(rows[0]["delivered_ratio"])
+    assert (out / "stress_loss.png").stat().st_size > 10_000
+    assert (out / "stress_bandwidth.png").stat().st_size > 10_000
+    table = done.stdout.splitlines()
+    assert table[0].split()[:2] == ["loss", "bw"] and len([line for line in table if line.startswith(" 0.")]) == 4
+
+
+def test_the_exit_code_reports_an_unsafe_run(tmp_path):
+    """The paper's K = 0.1 cannot clear buoy 1 (docs/reproduction.md): the gate must trip."""
+    done = _stress("--gains", "paper", "--duration", "30", "--loss", "0", "--seeds", "2", "--jobs", "2",
+                   "--no-figures", "--out", str(tmp_path / "unsafe"))
+    assert done.returncode == 1, done.stderr
+    assert done.stderr.count("UNSAFE run") == 2 and "R_olo" in done.stderr
+    runs = json.loads((tmp_path / "unsafe" / "stress.json").read_text())["runs"]
+    assert [r["seed"] for r in runs] == [0, 1] and all(r["unsafe"] for r in runs)
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--loss", "1.5"], "a probability in [0, 1]"),
+    (["--profile", "nosuch"], "nosuch"),
+    (["--seeds", "0"], "at least 1"),
+    (["--outage", "usv9:1:1"], "usv9"),
+])
+def test_bad_arguments_give_one_line_and_exit_2(tmp_path, args, needle):
+    out = tmp_path / "never"
+    done = _stress(*args, "--out", str(out), timeout_s=60.0)
+    assert done.returncode == 2
+    assert needle in done.stderr and "Traceback" not in done.stderr
+    assert not out.exists()
