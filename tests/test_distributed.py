@@ -17,7 +17,9 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
+from comms.link_plan import STREAM_CLASSES
 from fleet.build import RunOptions
+from fleet.link_options import LinkSettings, settings_scenario
 from fleet.run import run_in_memory
 from fleet.scenario import load_scenario
 from fleet.up import run_distributed
@@ -91,3 +93,27 @@ def test_sigint_stops_every_process_and_leaves_a_readable_tlog(tmp_path):
     while log.recv_match() is not None:
         count += 1
     assert count > 100
+
+
+IMPAIRED_S = 3.0
+
+
+def test_an_impaired_lockstep_run_over_zenoh_is_the_in_memory_experiment(tmp_path):
+    """The same link model at each receiving process: 20 % loss on every stream class, and the 9.6k
+    radio's latency, jitter and cap on the radio links, give the in-memory run's trajectories
+    (tolerance 1e-6 m) and the same per-link counts."""
+    text = CASE1.read_text().replace('neighbour = "perfect"', 'neighbour = "radio_9k6"').replace(
+        'leader = "perfect"', 'leader = "radio_9k6"')
+    scenario_path = tmp_path / "case1_radio.toml"
+    scenario_path.write_text(text)
+    settings = LinkSettings(loss=0.2, streams=STREAM_CLASSES)
+    zenoh_run = run_distributed(scenario_path, RunOptions(fleet_id=f"imp{os.getpid()}", links=settings),
+                                IMPAIRED_S, tmp_path)
+    memory = run_in_memory(settings_scenario(load_scenario(scenario_path), settings),
+                           RunOptions(wire_fidelity=True, links=settings), IMPAIRED_S)
+    gap = np.abs(zenoh_run.trajectory["position_m"] - memory.trajectory["position_m"]).max()
+    assert gap <= 1e-6
+    for stream in ("state", "actuator", "neighbour"):
+        z, m = zenoh_run.metrics["link_streams"][stream], memory.metrics["link_streams"][stream]
+        assert (z["sent"], z["lost"], z["queue_drops"]) == (m["sent"], m["lost"], m["queue_drops"]), stream
+    assert 0 < zenoh_run.metrics["link_streams"]["neighbour"]["lost"]

@@ -252,8 +252,8 @@ def test_actuator_and_telemetry_known_fields():
                                                    command_quantized=(1.4, 2.6), velocity_command_m_s=(0.25, 0.75)))
     assert dbg.get_type() == "DEBUG_FLOAT_ARRAY" and dbg.array_id == 1
     assert dbg.name in ("ctrl", b"ctrl")
-    assert dbg.data[:8] == [2.0, 2.0, 1.5, 2.5, f32(1.4), f32(2.6), 0.75, 0.25]  # counts, raw, Q, (north, east)
-    assert dbg.data[8:] == [0.0] * 50
+    assert dbg.data[:9] == [2.0, 2.0, 1.5, 2.5, f32(1.4), f32(2.6), 0.75, 0.25, 1.0]  # counts, raw, Q, (N, E), mode
+    assert dbg.data[9:] == [0.0] * 49
 
 
 # --- ENU/FLU <-> NED/FRD against rotation matrices -------------------------------------------------
