@@ -214,6 +214,19 @@ class NodeLinks:
         out.extend(a[3] for a in arrived)
         return out
 
+    def radio_summary(self) -> tuple[int, int]:
+        """(frames lost so far on the inbound radio links, loss model, cuts and queue drops together;
+        the free share of the fullest bandwidth queue among them, in percent)."""
+        lost, free_pct = 0, 100
+        for (stream, _), link in self.links.items():
+            if stream not in RADIO_CLASSES:
+                continue
+            lost += link.counters.lost + link.counters.queue_drops
+            bucket = link.config.bandwidth
+            if bucket is not None and bucket.queue_limit_frames > 0:
+                free_pct = min(free_pct, round(100 * (1 - link.queued / bucket.queue_limit_frames)))
+        return lost, free_pct
+
     def report(self) -> dict[str, dict[str, Any]]:
         """One entry per inbound link (see :func:`link_report`)."""
         return {link.name: link_report(link, self.cut.get(key, 0)) for key, link in sorted(

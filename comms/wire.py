@@ -47,6 +47,17 @@ class HeartbeatMsg(NamedTuple):
     custom_mode: int
 
 
+class RadioStatusMsg(NamedTuple):
+    """RADIO_STATUS of one vehicle's inbound radio links, as a SiK radio reports its own:
+    ``rx_errors`` frames lost since start (modulo 65,536), ``tx_buffer_free_pct`` of the fullest
+    bandwidth queue; RSSI and noise are not modelled (sent as 255, unknown)."""
+
+    sysid: int
+    rx_errors: int
+    tx_buffer_free_pct: int
+
+
+UNKNOWN_U8 = 255
 STATE_TYPES = {"usv": UsvStateMsg, "uav": UavStateMsg}
 
 
@@ -63,6 +74,10 @@ class FleetWire:
             return self._encode_fence(message)
         if isinstance(message, HeartbeatMsg):
             return self.codec.heartbeat(message.mav_type, message.system_status, message.custom_mode)
+        if isinstance(message, RadioStatusMsg):
+            return self.codec.encode_mavlink(mavlink2.MAVLink_radio_status_message(
+                UNKNOWN_U8, UNKNOWN_U8, message.tx_buffer_free_pct, UNKNOWN_U8, UNKNOWN_U8,
+                message.rx_errors % 65536, 0))
         if isinstance(message, mavlink2.MAVLink_message):
             return self.codec.encode_mavlink(message)
         if isinstance(message, VehicleCommand):
@@ -96,6 +111,15 @@ class FleetWire:
                 raise CodecError(f"mission frame: {exc}") from None
         if stream in (keys.COMMAND, keys.COMMAND_ACK):
             return self._decode_command(payload)
+        if stream == keys.RADIO:
+            header = frame_header(payload)
+            try:
+                msg = self._parser.decode(bytearray(payload))
+            except mavlink2.MAVError as exc:
+                raise CodecError(f"radio frame: {exc}") from None
+            if msg.get_type() != "RADIO_STATUS":
+                raise CodecError(f"{msg.get_type()} on the radio stream")
+            return RadioStatusMsg(header.source_system, msg.rxerrors, msg.txbuf)
         if stream == keys.HEARTBEAT:
             hb: Heartbeat = decode_heartbeat(payload)
             return HeartbeatMsg(hb.source_system, hb.mav_type, hb.system_status, hb.custom_mode)

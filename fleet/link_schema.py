@@ -111,6 +111,7 @@ class LinksConfig:
     command: str = "perfect"
     rate_window_s: float = dataclasses.field(default=1.0, metadata={"check": "positive"})
     budget_share: float = dataclasses.field(default=0.8, metadata={"check": "probability"})
+    radio_status_rate_hz: float = dataclasses.field(default=1.0, metadata={"check": "positive"})
     profiles: tuple[ProfileConfig, ...] = ()
     overrides: tuple[LinkOverrideConfig, ...] = ()
     outages: tuple[OutageConfig, ...] = ()

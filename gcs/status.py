@@ -2,7 +2,10 @@
 
 Per vehicle: MAV_TYPE, mode, MAV_STATE, position, formation error against the
 scenario's leader at the broadcast's sim time, how long ago it was last heard,
-and the link loss of its broadcasts (from their MAVLink sequence numbers).
+the link loss of its broadcasts (from their MAVLink sequence numbers), and what
+its own RADIO_STATUS says of its inbound radio links: frames lost there so far
+(the link model's losses, cuts and queue drops) and the free share of its
+fullest bandwidth queue.
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ from comms.mavlink_codec import frame_header
 from comms.messages import PositionBroadcast
 from comms.modes import Mode
 from comms.runtime import ProcessBus
-from comms.wire import HeartbeatMsg
+from comms.wire import HeartbeatMsg, RadioStatusMsg
 from comms.zenoh_bus import ZenohBus
 from fleet.scenario import load_scenario
 from gcs.build import leader_trajectory
@@ -43,6 +46,7 @@ class Row:
     position: PositionBroadcast | None = None
     error_m: float = math.nan
     heard_wall_s: float | None = None
+    radio: RadioStatusMsg | None = None
 
 
 @dataclass
@@ -61,9 +65,14 @@ class FleetTable:
             row.position, row.heard_wall_s = msg, now_s
             row.error_m = math.hypot(msg.x_m - row.offset_m[0] - leader_xy[0], msg.y_m - row.offset_m[1] - leader_xy[1])
 
+    def radio(self, msg: RadioStatusMsg) -> None:
+        row = self.rows.get(msg.sysid)
+        if row is not None:
+            row.radio = msg
+
     def render(self, now_s: float) -> str:
         lines = [f"{'vehicle':>8} {'sysid':>5} {'type':>9} {'mode':>9} {'state':>8} {'x [m]':>8} {'y [m]':>8} "
-                 f"{'error [m]':>9} {'heard':>7} {'loss':>6}"]
+                 f"{'error [m]':>9} {'heard':>7} {'loss':>6} {'rx lost':>7} {'queue':>5}"]
         for row in self.rows.values():
             counts = self.loss.sources.get((row.sysid, mavlink2.MAV_COMP_ID_AUTOPILOT1))
             p = row.position
@@ -71,8 +80,10 @@ class FleetTable:
             x, y = (f"{p.x_m:8.2f}", f"{p.y_m:8.2f}") if p else ("-", "-")
             heard = f"{now_s - row.heard_wall_s:6.1f}s" if row.heard_wall_s is not None else "never"
             loss = f"{100 * counts.loss_ratio:5.1f}%" if counts else "-"
+            rx, queue = (str(row.radio.rx_errors), f"{100 - row.radio.tx_buffer_free_pct}%") if row.radio else ("-", "-")
             lines.append(f"{row.name:>8} {row.sysid:>5} {TYPES.get(row.mav_type, '-'):>9} {mode:>9} "
-                         f"{STATES.get(row.state, '-'):>8} {x:>8} {y:>8} {row.error_m:9.2f} {heard:>7} {loss:>6}")
+                         f"{STATES.get(row.state, '-'):>8} {x:>8} {y:>8} {row.error_m:9.2f} {heard:>7} {loss:>6} "
+                         f"{rx:>7} {queue:>5}")
         return "\n".join(lines)
 
 
@@ -83,6 +94,7 @@ def run(args: argparse.Namespace) -> int:
     kinds = {v.sysid: v.kind for v in scenario.vehicles}
     with ProcessBus(args, args.fleet_id, GCS_STATUS_SYSID, kinds, mavlink2.MAV_TYPE_GCS) as proc:
         heartbeats = proc.bus.subscribe(keys.every_vehicle(args.fleet_id, keys.HEARTBEAT))
+        radios = proc.bus.subscribe(keys.every_vehicle(args.fleet_id, keys.RADIO))
         framed = ZenohBus(proc.session, bytes, lambda raw, key: (frame_header(raw), proc.wire.decode(raw, key)))
         positions = framed.subscribe(keys.every_vehicle(args.fleet_id, keys.POSITION))
         started = next_draw = time.monotonic()
@@ -97,6 +109,9 @@ def run(args: argparse.Namespace) -> int:
                 for hb in heartbeats.drain():
                     if isinstance(hb, HeartbeatMsg):
                         table.heartbeat(hb, now)
+                for radio in radios.drain():
+                    if isinstance(radio, RadioStatusMsg):
+                        table.radio(radio)
                 for header, msg in positions.drain():
                     table.loss.add(header.source_system, header.source_component, header.sequence)
                     table.position(msg, leader.sample(msg.time_s).position_m, now)

@@ -18,14 +18,16 @@ def fleet(tmp_path_factory):
     fleet_id = f"gcs{os.getpid()}"
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     launcher = start_fleet(tmp_path_factory.mktemp("gcs"), fleet_id, endpoint, "--duration", "80", "--realtime",
-                           "--speed", "4")
+                           "--speed", "4", "--loss", "0.1", "--link-streams", "neighbour")
     yield endpoint, fleet_id
     launcher.send_signal(signal.SIGINT)
     launcher.communicate(timeout=30)
 
 
 def test_status_lists_every_vehicle_with_its_type_and_mode(fleet):
-    """`gcs status --once` prints one row per vehicle, each heard, a quadrotor and four boats in formation."""
+    """`gcs status --once` prints one row per vehicle, each heard, a quadrotor and four boats in formation,
+    each reporting (RADIO_STATUS) frames lost on its inbound links: the fleet runs with 10 % loss on the
+    neighbour broadcasts, 400 frames/s into each vehicle, for seconds before this."""
     endpoint, fleet_id = fleet
     done = gcs("status", "--once", "--seconds", "2.5", endpoint=endpoint, fleet_id=fleet_id)
     assert done.returncode == 0, done.stderr
@@ -33,6 +35,7 @@ def test_status_lists_every_vehicle_with_its_type_and_mode(fleet):
     assert set(rows) == {"uav", "usv1", "usv2", "usv3", "usv4"}
     assert rows["uav"][2] == "quadrotor" and all(rows[f"usv{i}"][2] == "boat" for i in range(1, 5))
     assert all(r[3] == "formation" and r[4] == "active" for r in rows.values())
+    assert all(int(r[10]) > 0 and r[11] == "0%" for r in rows.values())  # rx lost, queue fill (no cap)
 
 
 def test_hold_and_resume_are_acknowledged_and_show_in_status(fleet):

@@ -172,3 +172,19 @@ def test_every_stream_class_can_be_configured():
         LinkPlan({"telemetry": LinkConfig()})
     assert not LinkPlan({"neighbour": LinkConfig()}).enabled
     assert dataclasses.replace(ProfileConfig("p"), rate_bps=0.0).link_config(1.0).bandwidth is None
+
+
+def test_radio_status_carries_a_vehicles_inbound_losses_and_queue_fill():
+    from comms import keys
+    from comms.wire import FleetWire, RadioStatusMsg
+
+    plan = LinkPlan({"neighbour": LinkConfig(Bernoulli(0.5), bandwidth=TokenBucket(1000.0, 2240, 4))})
+    node = _node(plan)
+    for k in range(40):
+        node.filter([_broadcast(3, 0.001 * k)], 0.001 * k)  # 40 frames of 320 bits in 40 ms: the queue fills
+    lost, free_pct = node.radio_summary()
+    counters = node.links[("neighbour", 3)].counters
+    assert lost == counters.lost + counters.queue_drops > 0 and free_pct == 0
+    wire = FleetWire(2, {2: "usv", 3: "usv"})
+    frame = wire.encode(RadioStatusMsg(2, lost + 65536, free_pct))
+    assert wire.decode(frame, keys.vehicle_key("f", 2, keys.RADIO)) == RadioStatusMsg(2, lost, free_pct)
