@@ -274,6 +274,7 @@ class Link:
         self._direct = bucket is None and lat.latency_s == 0.0 and lat.jitter_s == 0.0
         self._arrived: list[tuple[float, int, Any]] = []  # the direct path's (arrival, bits, payload)
         self._bernoulli_p = config.loss.loss_probability if isinstance(config.loss, Bernoulli) else None
+        self._rate_window_s = config.rate_window_s
 
     # -- time ----------------------------------------------------------------------------------------
 
@@ -388,7 +389,17 @@ class Link:
         link neither caps nor delays; the same draws and counts as :meth:`offer`."""
         if not self._direct:
             self.offer(size_bytes, payload, now_s)
-            return
+        elif self.pass_through(size_bytes, now_s, delivered=False):
+            self._arrived.append((now_s, 8 * size_bytes, payload))
+
+    @property
+    def direct(self) -> bool:
+        """True when the link neither caps nor delays: a frame is lost or arrives when offered."""
+        return self._direct
+
+    def pass_through(self, size_bytes: int, now_s: float, delivered: bool = True) -> bool:
+        """A direct link's offer and, unless lost, its arrival at ``now_s`` in one step (counted as
+        delivered, or with ``delivered=False`` left for :meth:`arrivals_until`); True when it arrives."""
         clock = self._clock_s
         if clock is None:
             self._start_s = now_s
@@ -401,19 +412,22 @@ class Link:
         p = self._bernoulli_p
         if (self._loss_draw() < p) if p is not None else self._is_lost():
             c.lost += 1
-            return
+            return False
         bits = 8 * size_bytes
         c.departed += 1
         c.bits_departed += bits
+        if delivered:
+            c.delivered += 1
+            c.bits_delivered += bits
         window = self._window
         window.append((now_s, bits))
         self._window_bits += bits
-        horizon = now_s - self.config.rate_window_s
+        horizon = now_s - self._rate_window_s
         while window[0][0] <= horizon:
             self._window_bits -= window.popleft()[1]
         if self._window_bits > self._peak_bits:
             self._peak_bits = self._window_bits
-        self._arrived.append((now_s, bits, payload))
+        return True
 
     def arrivals_until(self, now_s: float) -> list[tuple[float, Any]]:
         """(arrival time, payload) of every frame arrived by ``now_s`` and not yet returned, in arrival order."""

@@ -139,6 +139,7 @@ class NodeLinks:
         self.links: dict[tuple[str, int], Link] = {}
         self.cut: dict[tuple[str, int], int] = {}
         self._perfect: set[tuple[str, int]] = set()  # links that change nothing: passed through, not modelled
+        self._delayed: set[Link] = set()  # links with frames queued or in flight
 
     def _route(self, msg: Message) -> tuple[str, int, float | None] | None:
         """(class, sender, stamp) of ``msg``, or None when it crosses no impaired link."""
@@ -180,6 +181,7 @@ class NodeLinks:
         arrival order (ties broken by link name, then offer order).
         """
         out: list[Message] = []
+        arrived: list[tuple[float, str, int, Message]] = []
         links = self.links
         outages = self.plan.outages
         size_of = self.size_of
@@ -202,13 +204,19 @@ class NodeLinks:
                 link.counters.offered += 1
                 link.counters.lost += 1
                 continue
-            link.offer_size(size_of(msg), msg, sent_s)
-        arrived: list[tuple[float, str, int, Message]] = []
-        for link in links.values():
-            if link.pending:
+            if link.direct:  # arrives now or never: no queue, no flight
+                if link.pass_through(size_of(msg), sent_s):
+                    arrived.append((sent_s, link.name, link.counters.offered, msg))
+            else:
+                link.offer_size(size_of(msg), msg, sent_s)
+                self._delayed.add(link)
+        if self._delayed:
+            for link in list(self._delayed):
                 name = link.name
                 for i, (arrival_s, payload) in enumerate(link.arrivals_until(now_s)):
                     arrived.append((arrival_s, name, i, payload))
+                if not link.pending:
+                    self._delayed.discard(link)
         if len(arrived) > 1:
             arrived.sort(key=_arrival_order)
         out.extend(a[3] for a in arrived)
