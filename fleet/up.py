@@ -251,8 +251,10 @@ class FrameLog:
                     self.tlog.write(frame)
 
     def links(self, sim_time_s: float) -> dict[str, dict]:
-        """Per source "sysid/compid": frames received, lost and late (from sequence numbers), bytes, bit rate."""
-        return {f"{s}/{c}": {"received": n.received, "lost": n.lost, "late": n.late,
+        """Per source "sysid/compid": frames received, lost, reordered and duplicated (from sequence numbers),
+        bytes, bit rate: what the launcher saw on the wire (the link model acts inside the receivers)."""
+        return {f"{s}/{c}": {"received": n.received, "lost": n.lost, "reordered": n.reordered,
+                             "duplicates": n.duplicates,
                              "loss_ratio": n.loss_ratio, "bytes": self.bytes[(s, c)],
                              "bps_mean": 8 * self.bytes[(s, c)] / sim_time_s if sim_time_s > 0 else None}
                 for (s, c), n in sorted(self.sequences.sources.items())}

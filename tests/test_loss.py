@@ -27,7 +27,7 @@ def test_a_gap_counts_its_frames_as_lost():
 def test_a_reordered_frame_is_late_not_255_lost():
     """..., 5, 7, 6, 8, ...: frame 6 arrives late; nothing is lost in the end (pymavlink would count 255)."""
     counts = _feed([0, 1, 2, 3, 4, 5, 7, 6, 8, 9]).sources[(2, 1)]
-    assert (counts.received, counts.lost, counts.late) == (10, 0, 1)
+    assert (counts.received, counts.lost, counts.reordered, counts.duplicates) == (10, 0, 1, 0)
 
 
 def test_a_duplicate_is_late_and_sources_are_separate():
@@ -36,3 +36,19 @@ def test_a_duplicate_is_late_and_sources_are_separate():
     tracker.add(3, 1, 200)
     assert tracker.sources[(2, 1)].late == 1 and tracker.sources[(2, 1)].lost == 0
     assert tracker.sources[(3, 1)].received == 1
+
+
+def test_an_old_duplicate_is_told_from_a_reordered_frame():
+    """0..9 then 3 again (a duplicate from the past), and 10, 12, 11 (11 reordered): 0 lost."""
+    counts = _feed([*range(10), 3, 10, 12, 11]).sources[(2, 1)]
+    assert (counts.lost, counts.reordered, counts.duplicates) == (0, 1, 1)
+    assert counts.loss_ratio == 0.0
+
+
+def test_loss_ratio_over_a_long_lossy_reordered_stream():
+    """3,000 frames, every 10th dropped, pairs swapped every 7th: exactly 300 lost, 10 %."""
+    seqs = [s for s in range(3000) if s % 10 != 5]
+    for i in range(0, len(seqs) - 1, 7):
+        seqs[i], seqs[i + 1] = seqs[i + 1], seqs[i]
+    counts = _feed(seqs).sources[(2, 1)]
+    assert counts.lost == 300 and counts.duplicates == 0 and abs(counts.loss_ratio - 0.1) < 1e-12
