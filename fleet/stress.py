@@ -69,7 +69,17 @@ def grid(args: argparse.Namespace) -> list[StressRun]:
 
 
 def run_one(job: StressJob, run: StressRun) -> dict[str, Any]:
-    """One run's record: its settings, then the keys of its metrics.json."""
+    """One run's record: its settings, then the keys of its metrics.json; or, when the run could
+    not finish (a vehicle tumbled so far that its state has no MAVLink form, a process died), its
+    settings and ``error``: the sweep goes on, and the run counts as unsafe."""
+    settings = {"run": run.index, **run.links.label(), "seed": run.seed, "transport_requested": job.transport}
+    try:
+        return {**settings, **_metrics(job, run)}
+    except Exception as exc:  # any failure of one run is that run's result, not the sweep's
+        return {**settings, "error": f"{type(exc).__name__}: {exc}"}
+
+
+def _metrics(job: StressJob, run: StressRun) -> dict[str, Any]:
     options = RunOptions(gains=job.gains, controller=job.controller, quantization=job.quantization, seed=run.seed,
                          fleet_id=f"stress{os.getpid()}x{run.index}", links=run.links)
     if job.transport == "zenoh":
@@ -81,8 +91,7 @@ def run_one(job: StressJob, run: StressRun) -> dict[str, Any]:
 
         scenario = settings_scenario(load_scenario(job.scenario_path), run.links)
         result = run_in_memory(scenario, options, job.duration_s)
-    return {"run": run.index, **run.links.label(), "seed": run.seed, "transport_requested": job.transport,
-            **result.metrics}
+    return result.metrics
 
 
 def run_grid(job: StressJob, runs: list[StressRun], jobs: int) -> list[dict[str, Any]]:
@@ -112,6 +121,8 @@ def run_grid(job: StressJob, runs: list[StressRun], jobs: int) -> list[dict[str,
 
 def unsafe(record: dict[str, Any], scenario: Scenario) -> list[str]:
     """The safety radii a run violated (empty when none)."""
+    if "error" in record:
+        return [f"run failed: {record['error']}"]
     a = scenario.avoidance
     out = []
     sep, clear = record.get("min_separation_m"), record.get("min_obstacle_clearance_m")
@@ -136,13 +147,14 @@ def radio_figures(record: dict[str, Any]) -> tuple[float | None, float | None]:
 CSV_COLUMNS = ("run", "seed", "profile", "loss", "burst", "latency_ms", "jitter_ms", "bandwidth_bps",
                "formation_error_rms_mean_m", "formation_error_after_transient_max_m", "formation_error_final_max_m",
                "min_separation_m", "min_obstacle_clearance_m", "collisions", "delivered_ratio", "bytes_per_s",
-               "wall_time_s", "unsafe")
+               "wall_time_s", "unsafe", "error")
 
 
 def flat_row(record: dict[str, Any], scenario: Scenario) -> dict[str, Any]:
     delivered, rate = radio_figures(record)
     row = {k: record.get(k) for k in CSV_COLUMNS}
     burst = record.get("burst")
+    row["error"] = record.get("error")
     row.update(burst=None if burst is None else "{p_good_to_bad},{p_bad_to_good},{loss_good},{loss_bad}".format(**burst),
                delivered_ratio=delivered, bytes_per_s=rate, unsafe="; ".join(unsafe(record, scenario)))
     return row
@@ -181,8 +193,10 @@ def table(rows: list[dict[str, Any]]) -> str:
                      f"{_fmt(mean('formation_error_rms_mean_m'), '6.3f')} "
                      f"{_fmt(mean('formation_error_after_transient_max_m'), '6.2f')} "
                      f"{_fmt(mean('formation_error_final_max_m'), '7.3f')} {_fmt(worst('min_separation_m'), '6.2f')} "
-                     f"{_fmt(worst('min_obstacle_clearance_m'), '7.2f')} {sum(g['collisions'] for g in group):>4} "
-                     f"{_fmt(mean('delivered_ratio'), '6.3f')} {_fmt(mean('bytes_per_s'), '8.0f')}")
+                     f"{_fmt(worst('min_obstacle_clearance_m'), '7.2f')} "
+                     f"{sum(g['collisions'] or 0 for g in group):>4} "
+                     f"{_fmt(mean('delivered_ratio'), '6.3f')} {_fmt(mean('bytes_per_s'), '8.0f')}"
+                     + (f"  {sum(1 for g in group if g['error'])} failed" if any(g["error"] for g in group) else ""))
     common = rows[0]
     extras = [f"{k} {common[k]}" for k in ("profile", "burst", "latency_ms", "jitter_ms") if common[k] is not None]
     if extras:

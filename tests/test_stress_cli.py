@@ -61,3 +61,16 @@ def test_bad_arguments_give_one_line_and_exit_2(tmp_path, args, needle):
     assert done.returncode == 2
     assert needle in done.stderr and "Traceback" not in done.stderr
     assert not out.exists()
+
+
+def test_a_run_that_cannot_finish_is_recorded_as_failed_and_unsafe(tmp_path):
+    from pathlib import Path
+
+    from fleet.link_options import LinkSettings
+    from fleet.scenario import load_scenario
+    from fleet.stress import StressJob, StressRun, run_one, unsafe
+
+    job = StressJob(Path(tmp_path / "missing.toml"), 1.0, "default", "proposed", True, "memory", tmp_path)
+    record = run_one(job, StressRun(0, LinkSettings(loss=0.1), 0))
+    assert record["loss"] == 0.1 and "ScenarioError" in record["error"]
+    assert unsafe(record, load_scenario(CASE1)) == [f"run failed: {record['error']}"]
