@@ -25,6 +25,7 @@ COMMAND = "command"
 COMMAND_ACK = "command_ack"
 MISSION = "mission"
 MISSION_REPLY = "mission_reply"
+ALL = "all"  # the <sysid> chunk of a fleet-wide key
 
 
 def vehicle_key(fleet_id: str, sysid: int, stream: str) -> str:
@@ -32,7 +33,7 @@ def vehicle_key(fleet_id: str, sysid: int, stream: str) -> str:
 
 
 def fleet_key(fleet_id: str, stream: str) -> str:
-    return f"fleet/{fleet_id}/all/{stream}"
+    return f"fleet/{fleet_id}/{ALL}/{stream}"
 
 
 def every_vehicle(fleet_id: str, stream: str) -> str:

@@ -234,10 +234,15 @@ class MavlinkCodec:
         ODOMETRY frame, which carries neither, and ignored for any other: a
         vehicle's own messages carry its sysid as their source system.
         """
+        return self.decode_with_source(frame, sysid=sysid, state_type=state_type)[1]
+
+    def decode_with_source(self, frame: bytes, *, sysid: int | None = None,
+                           state_type: type[UsvStateMsg] | type[UavStateMsg] | None = None) -> tuple[int, Message]:
+        """(the frame's source system, :meth:`decode` of it): a receiver checks the sender of a state with it."""
         cls, _, src, _, _, values = _unframe(frame)
         if cls.id not in FROM_WIRE:
             raise CodecError(f"{cls.msgname} is not a fleet message")
-        return _message(cls.id, values, src, sysid, state_type)
+        return src, _message(cls.id, values, src, sysid, state_type)
 
     def round_trip(self, message: Message) -> Message:
         """``decode(encode(message), sysid=<its sysid>, state_type=type(message))``, without the frame.

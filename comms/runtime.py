@@ -13,8 +13,9 @@ import threading
 import time
 from collections.abc import Mapping
 
-from comms import keys
+from comms import cli, keys
 from comms.network import open_session, zenoh_config
+from comms.validation import MessageBounds, RejectedMessage
 from comms.wire import FleetWire, HeartbeatMsg
 from comms.zenoh_bus import ZenohBus
 
@@ -26,29 +27,35 @@ HEARTBEAT_PERIOD_S = 1.0
 
 def add_clock_arguments(parser: argparse.ArgumentParser, waits_for: str) -> None:
     """--fleet-id and the clock flags every fleet process takes; ``waits_for`` names what lockstep waits for."""
-    parser.add_argument("--fleet-id", default="demo", help="fleet id in the key expressions (default: %(default)s)")
+    parser.add_argument("--fleet-id", type=cli.fleet_id, default="demo",
+                        help="fleet id in the key expressions (default: %(default)s)")
     clock = parser.add_mutually_exclusive_group()
     clock.add_argument("--lockstep", action="store_true", default=True, help="lockstep clock (the default)")
     clock.add_argument("--realtime", action="store_true", help="real-time clock")
-    parser.add_argument("--speed", type=float, default=1.0, help="real-time speed factor (default: %(default)s)")
-    parser.add_argument("--deadline-ms", type=float, default=500.0,
+    parser.add_argument("--speed", type=cli.positive_float, default=1.0,
+                        help="real-time speed factor (default: %(default)s)")
+    parser.add_argument("--deadline-ms", type=cli.nonnegative_float, default=500.0,
                         help=f"lockstep: wall time to wait for {waits_for} (default: %(default)s)")
 
 
 class ProcessBus:
-    """One process on the fleet network: session, bus, heartbeat at 1 Hz, stop flag."""
+    """One process on the fleet network: session, bus, heartbeat at 1 Hz, stop flag.
+
+    What it receives is decoded by a :class:`FleetWire` with ``bounds`` (the
+    scenario's ``[plausibility]``); refused messages count as ``rejected``.
+    """
 
     def __init__(self, args: argparse.Namespace, fleet_id: str, source_system: int,
-                 vehicle_kinds: Mapping[int, str], mav_type: int) -> None:
+                 vehicle_kinds: Mapping[int, str], mav_type: int, bounds: MessageBounds = MessageBounds()) -> None:
         self.fleet_id = fleet_id
         self.sysid = source_system
         self.mav_type = mav_type
         self.system_status = MAV_STATE_STANDBY
         self.custom_mode = 0
         self.stopping = threading.Event()
-        self.wire = FleetWire(source_system, vehicle_kinds)
+        self.wire = FleetWire(source_system, vehicle_kinds, bounds)
         self.session = open_session(zenoh_config(args))
-        self.bus = ZenohBus(self.session, self.wire.encode, self.wire.decode)
+        self.bus = ZenohBus(self.session, self.wire.encode, self.wire.decode, rejected=(RejectedMessage,))
         self._heartbeat_key = keys.vehicle_key(fleet_id, source_system, keys.HEARTBEAT)
         self._last_heartbeat = -HEARTBEAT_PERIOD_S
         for sig in (signal.SIGINT, signal.SIGTERM):

@@ -6,12 +6,35 @@ the key does, and the scenario says whether that vehicle is a USV or a UAV.
 The fence travels fleet-wide as one payload: a MISSION_COUNT followed by its
 MISSION_ITEM_INT circular exclusion zones (the snapshot the GCS streams; the
 acknowledged mission-protocol upload is a separate exchange).
+
+What ``decode`` accepts on each stream of ``fleet/<id>/<sysid>/<stream>``
+(anything else raises :class:`comms.validation.RejectedMessage`):
+
+============== ===================================== ==============================================
+stream         message                               sender / target the key fixes
+============== ===================================== ==============================================
+state          ODOMETRY of the vehicle's kind         <sysid> a vehicle of the fleet, source = physics
+actuator       HIL_ACTUATOR_CONTROLS, its channels    source = <sysid>, a vehicle of the fleet
+position       LOCAL_POSITION_NED                     source = <sysid>, a vehicle of the fleet
+telemetry      DEBUG_FLOAT_ARRAY "ctrl"               source = <sysid>, a vehicle of the fleet
+heartbeat      HEARTBEAT                              source = <sysid>
+command        COMMAND_LONG                           target = <sysid>, a vehicle of the fleet
+command_ack    COMMAND_ACK                            source = <sysid>, a vehicle of the fleet
+mission        a mission-protocol message             target = <sysid> (or 0), a vehicle of the fleet
+mission_reply  a mission-protocol message             source = <sysid>, a vehicle of the fleet
+leader         SET_POSITION_TARGET_LOCAL_NED          <sysid> = all, source = the GCS
+fence          MISSION_COUNT + MISSION_ITEM_INTs      all: source = the GCS; <sysid>: source = <sysid>
+============== ===================================== ==============================================
+
+and every decoded message passes :func:`comms.validation.check` with the
+wire's bounds (finite values, physically plausible magnitudes).
 """
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from pymavlink.dialects.v20 import common as mavlink2
 
@@ -25,7 +48,19 @@ from comms.mavlink_codec import (
     fence_items,
     frame_header,
 )
-from comms.messages import CommandAck, Message, ObstacleSet, UavStateMsg, UsvStateMsg, VehicleCommand
+from comms.messages import (
+    ActuatorCommand,
+    CommandAck,
+    ControllerTelemetry,
+    LeaderSetpoint,
+    Message,
+    ObstacleSet,
+    PositionBroadcast,
+    UavStateMsg,
+    UsvStateMsg,
+    VehicleCommand,
+)
+from comms.validation import ACTUATOR_CHANNELS, MessageBounds, RejectedMessage, check
 
 PHYSICS_SYSID = 250
 GCS_SYSID = 255
@@ -48,15 +83,34 @@ class HeartbeatMsg(NamedTuple):
 
 
 STATE_TYPES = {"usv": UsvStateMsg, "uav": UavStateMsg}
+MISSION_MESSAGES = ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_REQUEST_INT", "MISSION_REQUEST",
+                    "MISSION_REQUEST_LIST", "MISSION_ACK", "MISSION_CLEAR_ALL")
+_NOT_AN_ID = -1  # what _key_sysid gives a <sysid> chunk that is neither "all" nor a MAVLink id
 
 
 class FleetWire:
     """Encode and decode for one process (its MAVLink source system)."""
 
-    def __init__(self, source_system: int, vehicle_kinds: Mapping[int, str]) -> None:
+    def __init__(self, source_system: int, vehicle_kinds: Mapping[int, str],
+                 bounds: MessageBounds = MessageBounds()) -> None:
         self.codec = MavlinkCodec(source_system, COMPONENT_ID)
+        self.bounds = bounds
         self._state_types = {sysid: STATE_TYPES[kind] for sysid, kind in vehicle_kinds.items()}
+        self._channels = {sysid: ACTUATOR_CHANNELS[kind] for sysid, kind in vehicle_kinds.items()}
         self._parser = mavlink2.MAVLink(None)
+        self._readers = {
+            keys.STATE: self._read_state,
+            keys.ACTUATOR: functools.partial(self._read_own, ActuatorCommand),
+            keys.POSITION: functools.partial(self._read_own, PositionBroadcast),
+            keys.TELEMETRY: functools.partial(self._read_own, ControllerTelemetry),
+            keys.LEADER: self._read_leader,
+            keys.FENCE: self._read_fence,
+            keys.HEARTBEAT: self._read_heartbeat,
+            keys.COMMAND: self._read_command,
+            keys.COMMAND_ACK: self._read_command_ack,
+            keys.MISSION: self._read_mission,
+            keys.MISSION_REPLY: self._read_mission_reply,
+        }
 
     def encode(self, message: Message | HeartbeatMsg) -> bytes:
         if isinstance(message, ObstacleSet):
@@ -81,64 +135,153 @@ class FleetWire:
         return carried
 
     def decode(self, payload: bytes, key: str) -> Message | HeartbeatMsg:
-        """The message on ``key``; CodecError (a ValueError) for anything unreadable."""
+        """The message on ``key``, or CodecError (a ValueError) and no other exception.
+
+        A payload that is not one readable frame of the stream's message raises
+        CodecError; a readable one refused raises its subclass RejectedMessage:
+        a sender or target other than the key names (see the module docstring),
+        a vehicle not in this fleet, another message than the stream carries,
+        or values :func:`comms.validation.check` refuses.
+        """
+        if not isinstance(key, str):
+            raise CodecError(f"a key is a string, not {type(key).__name__}")
+        if not isinstance(payload, (bytes, bytearray, memoryview)):
+            raise CodecError(f"a payload is bytes, not {type(payload).__name__}")
         try:
             _, sender, stream = keys.parse_key(key)
         except ValueError as exc:
             raise CodecError(str(exc)) from None
-        if stream == keys.FENCE:
-            return self._decode_fence(payload)
-        if stream in (keys.MISSION, keys.MISSION_REPLY):
-            frame_header(payload)
-            try:
-                return self._parser.decode(bytearray(payload))
-            except mavlink2.MAVError as exc:
-                raise CodecError(f"mission frame: {exc}") from None
-        if stream in (keys.COMMAND, keys.COMMAND_ACK):
-            return self._decode_command(payload)
-        if stream == keys.HEARTBEAT:
-            hb: Heartbeat = decode_heartbeat(payload)
-            return HeartbeatMsg(hb.source_system, hb.mav_type, hb.system_status, hb.custom_mode)
-        if stream == keys.STATE:
-            sysid = int(sender) if sender.isdigit() else -1
-            state_type = self._state_types.get(sysid)
-            if state_type is None:
-                raise CodecError(f"{key}: no vehicle with sysid {sender} in this fleet")
-            return self.codec.decode(payload, sysid=sysid, state_type=state_type)
-        return self.codec.decode(payload)
+        reader = self._readers.get(stream)
+        if reader is None:
+            raise CodecError(f"{key}: no stream {stream!r} in the fleet")
+        message = reader(bytes(payload), key, _key_sysid(sender))
+        check(message, self.bounds)
+        return message
 
-    def _decode_command(self, payload: bytes) -> VehicleCommand | CommandAck:
-        header = frame_header(payload)
-        try:
-            msg = self._parser.decode(bytearray(payload))
-        except mavlink2.MAVError as exc:
-            raise CodecError(f"command frame: {exc}") from None
-        if msg.get_type() == "COMMAND_LONG":
-            return VehicleCommand(msg.target_system, msg.command, (msg.param1, msg.param2, msg.param3, msg.param4,
-                                                                  msg.param5, msg.param6, msg.param7),
-                                  header.source_system)
-        if msg.get_type() == "COMMAND_ACK":
-            return CommandAck(header.source_system, msg.command, msg.result, msg.target_system)
-        raise CodecError(f"{msg.get_type()} on a command stream")
+    # -- one reader per stream: (payload, key, the key's sysid or None) -> message ----------------------
 
-    def _encode_fence(self, fence: ObstacleSet) -> bytes:
-        items = fence_items(fence.centres_m, FENCE_RADIUS_M)
-        count = mavlink2.MAVLink_mission_count_message(0, 0, len(items), mavlink2.MAV_MISSION_TYPE_FENCE)
-        return b"".join(self.codec.encode_mavlink(m) for m in [count, *items])
+    def _vehicle(self, key: str, sysid: int | None) -> int:
+        """The key's sysid when it names a vehicle of this fleet, else RejectedMessage."""
+        if sysid is None or sysid not in self._state_types:
+            raise RejectedMessage(f"{key}: names no vehicle of this fleet")
+        return sysid
 
-    def _decode_fence(self, payload: bytes) -> ObstacleSet:
+    def _read_state(self, payload: bytes, key: str, sysid: int | None) -> Message:
+        sysid = self._vehicle(key, sysid)
+        source, message = self.codec.decode_with_source(payload, sysid=sysid, state_type=self._state_types[sysid])
+        _expect_type(message, self._state_types[sysid], key)
+        _expect(source, PHYSICS_SYSID, "source system", key)
+        return message
+
+    def _read_own(self, expected: type, payload: bytes, key: str, sysid: int | None) -> Message:
+        """A vehicle's own message (actuator, position, telemetry): its frame's source is the key's vehicle."""
+        sysid = self._vehicle(key, sysid)
+        message = self.codec.decode(payload)
+        _expect_type(message, expected, key)
+        _expect(message.sysid, sysid, "source system", key)
+        if expected is ActuatorCommand:
+            _expect(len(message.values), self._channels[sysid], "actuator channel count", key)
+        return message
+
+    def _read_leader(self, payload: bytes, key: str, sysid: int | None) -> Message:
+        if sysid is not None:
+            raise RejectedMessage(f"{key}: the leader stream is fleet-wide (all)")
+        source, message = self.codec.decode_with_source(payload)
+        _expect_type(message, LeaderSetpoint, key)
+        _expect(source, GCS_SYSID, "source system", key)
+        return message
+
+    def _read_fence(self, payload: bytes, key: str, sysid: int | None) -> ObstacleSet:
+        """The GCS's snapshot on ``all/fence``, or a vehicle's report of its own fence on ``<sysid>/fence``."""
         frames = split_frames(payload)
         try:
             messages = [self._parser.decode(bytearray(f)) for f in frames]
         except mavlink2.MAVError as exc:
             raise CodecError(f"fence payload: {exc}") from None
         if not messages or messages[0].get_type() != "MISSION_COUNT" or messages[0].count != len(messages) - 1:
-            raise CodecError("fence payload is not a MISSION_COUNT followed by its items")
+            raise RejectedMessage(f"{key}: not a MISSION_COUNT followed by its items")
+        expected = GCS_SYSID if sysid is None else self._vehicle(key, sysid)
+        for m in messages:
+            _expect(m.get_srcSystem(), expected, "source system", key)
         return ObstacleSet(0.0, centres_from_fence_items(messages[1:]))
+
+    def _read_heartbeat(self, payload: bytes, key: str, sysid: int | None) -> HeartbeatMsg:
+        hb: Heartbeat = decode_heartbeat(payload)
+        _expect(hb.source_system, sysid, "source system", key)
+        return HeartbeatMsg(hb.source_system, hb.mav_type, hb.system_status, hb.custom_mode)
+
+    def _read_command(self, payload: bytes, key: str, sysid: int | None) -> VehicleCommand:
+        msg = self._mavlink(payload, key)
+        _expect_name(msg, ("COMMAND_LONG",), key)
+        _expect(msg.target_system, self._vehicle(key, sysid), "target system", key)
+        return VehicleCommand(msg.target_system, msg.command, (msg.param1, msg.param2, msg.param3, msg.param4,
+                                                              msg.param5, msg.param6, msg.param7),
+                              msg.get_srcSystem())
+
+    def _read_command_ack(self, payload: bytes, key: str, sysid: int | None) -> CommandAck:
+        msg = self._mavlink(payload, key)
+        _expect_name(msg, ("COMMAND_ACK",), key)
+        _expect(msg.get_srcSystem(), self._vehicle(key, sysid), "source system", key)
+        return CommandAck(msg.get_srcSystem(), msg.command, msg.result, msg.target_system)
+
+    def _read_mission(self, payload: bytes, key: str, sysid: int | None) -> Any:
+        """GCS -> the key's vehicle: addressed to it or to every system (0)."""
+        msg = self._mavlink(payload, key)
+        _expect_name(msg, MISSION_MESSAGES, key)
+        vehicle = self._vehicle(key, sysid)
+        if msg.target_system not in (0, vehicle):
+            raise RejectedMessage(f"{key}: target system {msg.target_system}, the key names {vehicle}")
+        return msg
+
+    def _read_mission_reply(self, payload: bytes, key: str, sysid: int | None) -> Any:
+        msg = self._mavlink(payload, key)
+        _expect_name(msg, MISSION_MESSAGES, key)
+        _expect(msg.get_srcSystem(), self._vehicle(key, sysid), "source system", key)
+        return msg
+
+    def _mavlink(self, payload: bytes, key: str) -> Any:
+        """The pymavlink message of one checked frame."""
+        frame_header(payload)  # the magic byte, the length, the CRC: CodecError
+        try:
+            return self._parser.decode(bytearray(payload))
+        except mavlink2.MAVError as exc:
+            raise CodecError(f"{key}: {exc}") from None
+
+    def _encode_fence(self, fence: ObstacleSet) -> bytes:
+        items = fence_items(fence.centres_m, FENCE_RADIUS_M)
+        count = mavlink2.MAVLink_mission_count_message(0, 0, len(items), mavlink2.MAV_MISSION_TYPE_FENCE)
+        return b"".join(self.codec.encode_mavlink(m) for m in [count, *items])
+
+
+def _key_sysid(sender: str) -> int | None:
+    """The MAVLink id a key's <sysid> chunk names (written as ``str(id)``), None for "all", else -1."""
+    if sender == keys.ALL:
+        return None
+    if sender.isascii() and sender.isdigit() and str(int(sender)) == sender and 1 <= int(sender) <= 255:
+        return int(sender)
+    return _NOT_AN_ID
+
+
+def _expect(value: Any, expected: Any, what: str, key: str) -> None:
+    if value != expected:
+        raise RejectedMessage(f"{key}: {what} {value}, expected {expected}")
+
+
+def _expect_type(message: Any, expected: type, key: str) -> None:
+    if type(message) is not expected:
+        raise RejectedMessage(f"{key}: a {type(message).__name__}, the stream carries {expected.__name__}")
+
+
+def _expect_name(msg: Any, names: tuple[str, ...], key: str) -> None:
+    if msg.get_type() not in names:
+        raise RejectedMessage(f"{key}: a {msg.get_type()}, the stream carries {' or '.join(names)}")
 
 
 def split_frames(payload: bytes) -> list[bytes]:
-    """The MAVLink 2 frames of a payload that holds one or several, each checked."""
+    """The MAVLink 2 frames of a payload that holds one or several, each checked; CodecError if any is not."""
+    if not isinstance(payload, (bytes, bytearray, memoryview)):
+        raise CodecError(f"a payload is bytes, not {type(payload).__name__}")
+    payload = bytes(payload)
     frames = []
     offset = 0
     while offset < len(payload):

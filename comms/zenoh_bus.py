@@ -7,7 +7,10 @@ drain, oldest first. It knows nothing of the wire format: the caller injects
 ``encode(message) -> bytes`` and ``decode(bytes, key) -> message`` (the MAVLink
 2 codec in the fleet, anything in tests; the key tells it, for instance, which
 vehicle a state frame describes). ``decode`` signals a payload it cannot read
-by raising :class:`ValueError`; the payload is then dropped and counted.
+by raising :class:`ValueError`; the payload is then dropped and counted. A
+decoder that also refuses payloads it can read (implausible values, the wrong
+sender) names the ValueError subclasses it raises for those in ``rejected``,
+and they are counted apart.
 
 Threading: zenoh runs subscription callbacks on its own threads. A callback
 decodes the payload and appends the message to the subscription's queue under
@@ -26,8 +29,10 @@ Counters, per concrete key, on both sides (``ZenohBus.counters()``):
 ``messages_sent`` / ``bytes_sent`` for every ``publish``;
 ``messages_received`` / ``bytes_received`` for every payload a subscription
 of this bus received, readable or not (a payload matching two subscriptions
-counts twice); ``decode_errors`` for those dropped because ``decode`` failed.
-So ``messages_received - decode_errors`` is what the drains return.
+counts twice); ``decode_errors`` for those dropped because ``decode`` failed,
+``rejected`` for those dropped because it raised one of the bus's ``rejected``
+exception types. So ``messages_received - decode_errors - rejected`` is what
+the drains return.
 
 Lifecycle: zenoh-python serves each Python callback from a non-daemon thread
 that ends only when its subscriber (or matching listener) is undeclared or the
@@ -58,8 +63,8 @@ M = TypeVar("M")
 
 log = logging.getLogger(__name__)
 
-COUNTER_NAMES = ("messages_sent", "bytes_sent", "messages_received", "bytes_received", "decode_errors")
-_SENT, _BYTES_SENT, _RECEIVED, _BYTES_RECEIVED, _DECODE_ERRORS = range(len(COUNTER_NAMES))
+COUNTER_NAMES = ("messages_sent", "bytes_sent", "messages_received", "bytes_received", "decode_errors", "rejected")
+_SENT, _BYTES_SENT, _RECEIVED, _BYTES_RECEIVED, _DECODE_ERRORS, _REJECTED = range(len(COUNTER_NAMES))
 
 
 _live_buses: weakref.WeakSet[ZenohBus[Any]] = weakref.WeakSet()
@@ -176,8 +181,10 @@ class ZenohSubscription(Generic[M]):
             try:
                 message = self._decode(raw, key)
             except ValueError as exc:
-                self._bus._count_received(key, len(raw), decoded=False)
-                log.debug("%s: dropped an unreadable payload of %d bytes: %s", key, len(raw), exc)
+                refused = isinstance(exc, self._bus.rejected)
+                self._bus._count_received(key, len(raw), decoded=False, refused=refused)
+                log.debug("%s: dropped %s payload of %d bytes: %s", key, "a refused" if refused else "an unreadable",
+                          len(raw), exc)
                 return
             except Exception:
                 self._bus._count_received(key, len(raw), decoded=False)
@@ -221,8 +228,10 @@ class ZenohBus(Generic[M]):
     The session belongs to the caller (open it with
     :func:`comms.network.open_session`, close it after :meth:`close`).
     ``encode`` turns a message into bytes; ``decode`` turns bytes and their key back into a
-    message and raises ValueError on a payload it cannot read. One publisher is
-    declared per key, on its first publish, and kept until :meth:`close`.
+    message and raises ValueError on a payload it cannot read; ``rejected`` are
+    the ValueError subclasses it raises for a payload it refuses (counted as
+    ``rejected`` rather than ``decode_errors``). One publisher is declared per
+    key, on its first publish, and kept until :meth:`close`.
     """
 
     def __init__(
@@ -234,8 +243,10 @@ class ZenohBus(Generic[M]):
         congestion_control: zenoh.CongestionControl = zenoh.CongestionControl.BLOCK,
         express: bool = False,
         priority: zenoh.Priority | None = None,
+        rejected: tuple[type[ValueError], ...] = (),
     ) -> None:
         self._session = session
+        self.rejected = tuple(rejected)
         self._encode = encode
         self._decode = decode
         self._publisher_options: dict[str, Any] = {
@@ -365,12 +376,14 @@ class ZenohBus(Generic[M]):
                 self._publishers[key] = publisher
             return publisher
 
-    def _count_received(self, key: str, size: int, *, decoded: bool) -> None:
+    def _count_received(self, key: str, size: int, *, decoded: bool, refused: bool = False) -> None:
         with self._lock:
             c = self._counters.get(key)
             if c is None:
                 c = self._counters[key] = [0] * len(COUNTER_NAMES)
             c[_RECEIVED] += 1
             c[_BYTES_RECEIVED] += size
-            if not decoded:
+            if refused:
+                c[_REJECTED] += 1
+            elif not decoded:
                 c[_DECODE_ERRORS] += 1

@@ -179,6 +179,18 @@ class FailsafeConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class PlausibilityConfig:
+    """The largest magnitude a received message may carry; beyond it (or not finite) the message is
+    dropped and counted as ``rejected`` (comms.validation, docs/bad-input.md)."""
+
+    position_max_m: float = positive()
+    speed_max_m_s: float = positive()
+    acceleration_max_m_s2: float = positive()
+    angular_rate_max_rad_s: float = positive()
+    time_max_s: float = positive()
+
+
+@dataclass(frozen=True, slots=True)
 class ReportConfig:
     first_figure_number: int = positive()
     transient_s: float = nonnegative()
@@ -266,6 +278,7 @@ class Scenario:
     known_model: KnownModelConfig
     uav_mission: UavMissionConfig
     failsafe: FailsafeConfig
+    plausibility: PlausibilityConfig
     report: ReportConfig
     randomization: RandomizationConfig
     gains: GainSets
@@ -292,6 +305,8 @@ def load_scenario(path: str | Path) -> Scenario:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ScenarioError("<file>", source, f"cannot read: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError("<file>", source, f"not UTF-8 text (byte {exc.start})") from None
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -29,6 +29,7 @@ from comms.messages import ControllerTelemetry, Message, UavStateMsg, UsvStateMs
 from comms.schedule import tick_of
 from comms.loss import SequenceTracker
 from comms.mavlink_codec import frame_header
+from comms.validation import MessageBounds
 from comms.wire import RECORDER_SYSID, FleetWire, split_frames
 from comms.zenoh_bus import ZenohBus
 from fleet.build import RunOptions, leader_trajectory
@@ -116,7 +117,7 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
     config.insert_json5("listen/endpoints", json.dumps([endpoint]))
     config.insert_json5("scouting/multicast/enabled", "false")
     kinds = {v.sysid: v.kind for v in scenario.vehicles}
-    wire = FleetWire(RECORDER_SYSID, kinds)
+    wire = FleetWire(RECORDER_SYSID, kinds, MessageBounds.from_config(scenario.plausibility))
     try:
         session = zenoh.open(config)
     except zenoh.ZError as exc:

@@ -13,6 +13,7 @@ from comms.runtime import ProcessBus
 from fleet.errors import FleetError
 from fleet.scenario import Scenario, load_scenario
 from comms.modes import MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE, Mode
+from comms.validation import MessageBounds
 
 GCS_CLI_SYSID = 253
 RESULTS = {0: "accepted", 1: "temporarily rejected", 2: "denied", 3: "unsupported", 4: "failed"}
@@ -45,7 +46,8 @@ def run(args: argparse.Namespace) -> int:
     command, params = ACTIONS[args.action]
     kinds = {v.sysid: v.kind for v in scenario.vehicles}
     results: dict[str, int | None] = {}
-    with ProcessBus(args, args.fleet_id, GCS_CLI_SYSID, kinds, mavlink2.MAV_TYPE_GCS) as proc:
+    with ProcessBus(args, args.fleet_id, GCS_CLI_SYSID, kinds, mavlink2.MAV_TYPE_GCS,
+                    MessageBounds.from_config(scenario.plausibility)) as proc:
         acks = proc.bus.subscribe(keys.every_vehicle(args.fleet_id, keys.COMMAND_ACK))
         for name, sysid in chosen:
             key = keys.vehicle_key(args.fleet_id, sysid, keys.COMMAND)

@@ -19,6 +19,7 @@ from comms.messages import ObstacleSet, UavStateMsg, UsvStateMsg
 from comms.mission_protocol import FenceUploader
 from comms.runtime import MAV_STATE_ACTIVE, ProcessBus
 from comms.schedule import tick_of
+from comms.validation import MessageBounds
 from comms.wire import GCS_SYSID
 from fleet.scenario import load_scenario
 from gcs.build import build_ground_control
@@ -59,7 +60,8 @@ def start(args: argparse.Namespace) -> int:
     kinds = {v.sysid: v.kind for v in scenario.vehicles}
     next_tick = 0
     radius_m = scenario.avoidance.obstacle_radius_lower_m
-    with ProcessBus(args, args.fleet_id, GCS_SYSID, kinds, mavlink2.MAV_TYPE_GCS) as proc:
+    with ProcessBus(args, args.fleet_id, GCS_SYSID, kinds, mavlink2.MAV_TYPE_GCS,
+                    MessageBounds.from_config(scenario.plausibility)) as proc:
         uploads = FenceTransfers(proc, args.fleet_id)
         clock_vehicle = scenario.vehicles[0].sysid  # the sim time of one vehicle's states is the fleet's clock
         states = proc.bus.subscribe(keys.vehicle_key(args.fleet_id, clock_vehicle, keys.STATE))

@@ -17,6 +17,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 from comms import keys
 from comms.mission_protocol import FenceDownloader, FenceUploader, result_name
 from comms.runtime import ProcessBus
+from comms.validation import MessageBounds
 from comms.wire import COMPONENT_ID
 from fleet.errors import FleetError
 from fleet.scenario import load_scenario
@@ -58,7 +59,8 @@ def run(args: argparse.Namespace) -> int:
     chosen = targets(scenario, args.vehicle)
     radius_m = scenario.avoidance.obstacle_radius_lower_m
     kinds = {v.sysid: v.kind for v in scenario.vehicles}
-    with ProcessBus(args, args.fleet_id, GCS_CLI_SYSID, kinds, mavlink2.MAV_TYPE_GCS) as proc:
+    with ProcessBus(args, args.fleet_id, GCS_CLI_SYSID, kinds, mavlink2.MAV_TYPE_GCS,
+                    MessageBounds.from_config(scenario.plausibility)) as proc:
         source = chosen[0][1] if args.vehicle else next(v.sysid for v in scenario.vehicles if v.kind == "usv")
         if args.op == "list":
             fence = _download(proc, args, source)

@@ -21,6 +21,7 @@ from comms.mavlink_codec import frame_header
 from comms.messages import PositionBroadcast
 from comms.modes import Mode
 from comms.runtime import ProcessBus
+from comms.validation import MessageBounds
 from comms.wire import HeartbeatMsg
 from comms.zenoh_bus import ZenohBus
 from fleet.scenario import load_scenario
@@ -81,7 +82,8 @@ def run(args: argparse.Namespace) -> int:
     leader = leader_trajectory(scenario)
     table = FleetTable({v.sysid: Row(v.name, v.sysid, tuple(v.formation_offset_m)) for v in scenario.vehicles})
     kinds = {v.sysid: v.kind for v in scenario.vehicles}
-    with ProcessBus(args, args.fleet_id, GCS_STATUS_SYSID, kinds, mavlink2.MAV_TYPE_GCS) as proc:
+    with ProcessBus(args, args.fleet_id, GCS_STATUS_SYSID, kinds, mavlink2.MAV_TYPE_GCS,
+                    MessageBounds.from_config(scenario.plausibility)) as proc:
         heartbeats = proc.bus.subscribe(keys.every_vehicle(args.fleet_id, keys.HEARTBEAT))
         framed = ZenohBus(proc.session, bytes, lambda raw, key: (frame_header(raw), proc.wire.decode(raw, key)))
         positions = framed.subscribe(keys.every_vehicle(args.fleet_id, keys.POSITION))

@@ -4,10 +4,18 @@ Each :meth:`step` applies the newest actuator command of each vehicle (an
 actuator with no new command holds its last one, and the miss is counted),
 saturates it to the actuator limits, integrates one control period in
 ``substeps`` RK4 steps, and returns the state messages stamped with the new time.
+
+Bad commands, the last line of defence behind the wire's checks: a finite
+value beyond its actuator's limits is saturated to the limit (as an actuator
+does; counted in ``saturated_commands``); a command with the wrong number of
+channels or a value that is not finite is refused, the actuator holds its last
+command (counted in ``rejected_commands``, and as a miss); a command for a
+vehicle the physics does not have is ignored (``Physics.unknown_commands``).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -52,11 +60,21 @@ class SimVehicle:
         self.stepper = _STEPPERS[kind]
         self.fresh = False
         self.missed_commands = 0
+        self.saturated_commands = 0
+        self.rejected_commands = 0
 
-    def hold(self, command: tuple[float, ...]) -> None:
-        """Saturate and hold a new actuator command."""
-        self.command = self.limits.clamp(command)
+    def hold(self, command: tuple[float, ...]) -> bool:
+        """Saturate and hold a new actuator command; False (and the last one kept) if it is refused:
+        a channel count other than this vehicle's, or a value that is not finite."""
+        if len(command) != len(self.command) or not all(math.isfinite(v) for v in command):
+            self.rejected_commands += 1
+            return False
+        clamped = self.limits.clamp(command)
+        if clamped != tuple(command):
+            self.saturated_commands += 1
+        self.command = clamped
         self._command_array = np.array(self.command, dtype=np.float64)
+        return True
 
     def warm_up(self, t_s: float) -> None:
         """Run the stepper once on a copy of the state (loads it from numba's cache)."""
@@ -82,6 +100,7 @@ class Physics:
         self.time_s = t0_s
         self.tick = 0
         self.fleet_id = fleet_id
+        self.unknown_commands = 0
 
     def warm_up(self) -> None:
         """Load the compiled kernels (from numba's cache) before the clock starts."""
@@ -99,8 +118,9 @@ class Physics:
         for msg in inbox:
             if isinstance(msg, ActuatorCommand):
                 v = self.vehicles.get(msg.sysid)
-                if v is not None and len(msg.values) == len(v.command):
-                    v.hold(msg.values)
+                if v is None:
+                    self.unknown_commands += 1
+                elif v.hold(msg.values):
                     v.fresh = True
         h = self.dt_s / self.substeps
         for v in self.vehicles.values():

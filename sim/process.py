@@ -23,6 +23,7 @@ from comms import keys
 from comms.messages import ActuatorCommand
 from comms.network import NetworkConfigError, NetworkOpenError, add_network_arguments
 from comms.runtime import MAV_STATE_ACTIVE, ProcessBus, add_clock_arguments
+from comms.validation import MessageBounds
 from comms.wire import GCS_SYSID, PHYSICS_SYSID, HeartbeatMsg
 from comms.zenoh_bus import ZenohSubscription
 from fleet.errors import FleetError
@@ -49,7 +50,8 @@ def run(args: argparse.Namespace) -> dict:
     kinds = {v.sysid: v.kind for v in scenario.vehicles}
     duration_s = scenario.time.duration_s if args.duration is None else args.duration
     ticks = int(round(duration_s / scenario.time.control_period_s))
-    with ProcessBus(args, args.fleet_id, PHYSICS_SYSID, kinds, mavlink2.MAV_TYPE_GENERIC) as node:
+    with ProcessBus(args, args.fleet_id, PHYSICS_SYSID, kinds, mavlink2.MAV_TYPE_GENERIC,
+                    MessageBounds.from_config(scenario.plausibility)) as node:
         commands = node.bus.subscribe(keys.every_vehicle(args.fleet_id, keys.ACTUATOR))
         heartbeats = node.bus.subscribe(keys.every_vehicle(args.fleet_id, keys.HEARTBEAT))
         missing = wait_for_heartbeats(node, heartbeats, set(kinds) | {GCS_SYSID}, args.startup_timeout)

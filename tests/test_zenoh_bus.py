@@ -268,9 +268,10 @@ def test_counters_add_up_on_both_sides(net):
     for key, batch in sent.items():
         size = sum(len(encode(n)) for n in batch)
         assert out[key] == {"messages_sent": len(batch), "bytes_sent": size,
-                            "messages_received": 0, "bytes_received": 0, "decode_errors": 0}
+                            "messages_received": 0, "bytes_received": 0, "decode_errors": 0, "rejected": 0}
         assert into[key] == {"messages_sent": 0, "bytes_sent": 0,
-                             "messages_received": len(batch), "bytes_received": size, "decode_errors": 0}
+                             "messages_received": len(batch), "bytes_received": size, "decode_errors": 0,
+                             "rejected": 0}
     assert set(a.totals()) == set(COUNTER_NAMES)
     assert a.totals()["bytes_sent"] == b.totals()["bytes_received"] == sum(
         len(encode(n)) for batch in sent.values() for n in batch)

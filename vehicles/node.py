@@ -36,6 +36,9 @@ from vehicles.rbf import RbfFeatures
 from vehicles.velocity_loop import VelocityLoop
 
 
+_MODE_NUMBERS = {float(m.value) for m in Mode}
+
+
 class VehicleNode:
     """Actuator commands are limited to the vehicle's own actuator limits (the
     scenario's, as configured on a real autopilot); with ``smc_anti_windup`` the
@@ -135,13 +138,14 @@ class VehicleNode:
     def _execute(self, command: VehicleCommand) -> int:
         """Carry out a COMMAND_LONG; returns its MAV_RESULT."""
         if command.command == MAV_CMD_DO_SET_MODE:
-            try:
-                mode = Mode(int(command.params[1]))
-            except ValueError:
+            custom_mode = float(command.params[1])
+            if custom_mode not in _MODE_NUMBERS:  # also NaN and infinity
                 return MAV_RESULT_DENIED
-            self.mode = mode
+            self.mode = Mode(int(custom_mode))
             return MAV_RESULT_ACCEPTED
         if command.command == MAV_CMD_COMPONENT_ARM_DISARM:
+            if command.params[0] not in (0.0, 1.0):
+                return MAV_RESULT_DENIED
             arm = command.params[0] == 1.0
             if arm and not self.armed:
                 self.velocity_loop.reset()

@@ -22,6 +22,7 @@ from comms.network import NetworkConfigError, NetworkOpenError, add_network_argu
 from comms.runtime import MAV_STATE_ACTIVE, MAV_STATE_CRITICAL, ProcessBus, add_clock_arguments
 from comms.mission_protocol import FenceReceiver
 from comms.schedule import every_ticks
+from comms.validation import MessageBounds
 from comms.wire import COMPONENT_ID
 from comms.zenoh_bus import ZenohSubscription
 from fleet.errors import FleetError
@@ -77,7 +78,8 @@ def run(args: argparse.Namespace) -> int:
     node.warm_up()
     misses = 0
     timing = ControlTiming(period, args.speed if args.realtime else None)
-    with ProcessBus(args, args.fleet_id, me.sysid, kinds, MAV_TYPES[me.kind]) as proc:
+    with ProcessBus(args, args.fleet_id, me.sysid, kinds, MAV_TYPES[me.kind],
+                    MessageBounds.from_config(scenario.plausibility)) as proc:
         subs = {keys.parse_key(k)[2]: proc.bus.subscribe(k) for k in node.subscriptions(args.fleet_id)}
         state_sub = subs[keys.STATE]
         mission = proc.bus.subscribe(keys.vehicle_key(args.fleet_id, me.sysid, keys.MISSION))
