@@ -80,6 +80,7 @@ FLEET = "fuzz"
 EXAMPLES = int(os.environ.get("FUZZ_EXAMPLES", "500"))
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, database=None, print_blob=True,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+pytestmark = pytest.mark.timeout(max(300.0, 0.02 * EXAMPLES))  # the default budget takes seconds; 100 000 minutes
 SEQUENCE_MAX = 12  # mission frames per example: 6.5 on average, so EXAMPLES // 5 examples feed about 1.3 EXAMPLES
 FUZZ_SEQUENCES = settings(FUZZ, max_examples=max(1, EXAMPLES // 5))
 
