@@ -2,16 +2,16 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 
+from comms.cli import OneLineParser
 from fleet.errors import FleetError
 
 
 def main(argv: list[str] | None = None) -> int:
     from fleet.commands import add_commands
 
-    parser = argparse.ArgumentParser(prog="fleet", description=__doc__)
+    parser = OneLineParser(prog="fleet", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     add_commands(sub)
     args = parser.parse_args(argv)

@@ -8,6 +8,8 @@ import os
 import sys
 from pathlib import Path
 
+from comms import cli
+from comms.network import NetworkConfigError, validate_endpoint
 from fleet.build import RunOptions
 from fleet.output import prepare_folder, write_json_atomic, write_pictures, write_trajectory
 from fleet.progress import ProgressBar
@@ -32,9 +34,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     clock = up.add_mutually_exclusive_group()
     clock.add_argument("--lockstep", action="store_true", help="lockstep clock (the default)")
     clock.add_argument("--realtime", action="store_true", help="real-time clock")
-    up.add_argument("--speed", type=_positive_float, default=1.0, help="real-time speed factor (default: %(default)s)")
-    up.add_argument("--fleet-id", default=None, help="fleet id in the key expressions (default: a fresh one)")
-    up.add_argument("--listen", default="tcp/127.0.0.1:7447", metavar="ENDPOINT",
+    up.add_argument("--speed", type=cli.positive_float, default=1.0, help="real-time speed factor (default: %(default)s)")
+    up.add_argument("--fleet-id", type=cli.fleet_id, default=None, help="fleet id in the key expressions (default: a fresh one)")
+    up.add_argument("--listen", type=_listen_endpoint, default="tcp/127.0.0.1:7447", metavar="ENDPOINT",
                     help="where the fleet's Zenoh router listens, for gcs and other tools (default: %(default)s)")
     up.set_defaults(handler=cmd_up)
 
@@ -42,7 +44,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", type=Path, help="scenario file (TOML), e.g. scenarios/case1.toml")
     p.add_argument("--out", type=Path, required=True, help="run folder to write")
-    p.add_argument("--duration", type=_positive_float, default=None, metavar="S",
+    p.add_argument("--duration", type=cli.positive_float, default=None, metavar="S",
                    help="sim time to run in seconds (default: the scenario's time.duration_s)")
     p.add_argument("--gains", choices=GAIN_SET_NAMES, default="default",
                    help="gain set: the paper's printed values or the project's default (default: %(default)s)")
@@ -51,14 +53,11 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures and the .rrd recording")
 
 
-def _positive_float(text: str) -> float:
+def _listen_endpoint(text: str) -> str:
     try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not value > 0 or value != value or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, got {text!r}")
-    return value
+        return validate_endpoint(text, flag="--listen")
+    except NetworkConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("--listen ")) from None
 
 
 def _options(args: argparse.Namespace, controller: str) -> RunOptions:

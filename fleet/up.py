@@ -29,6 +29,7 @@ from comms.messages import ControllerTelemetry, Message, UavStateMsg, UsvStateMs
 from comms.schedule import tick_of
 from comms.loss import SequenceTracker
 from comms.mavlink_codec import frame_header
+from comms.network import zenoh_reason
 from comms.validation import MessageBounds
 from comms.wire import RECORDER_SYSID, FleetWire, split_frames
 from comms.zenoh_bus import ZenohBus
@@ -121,7 +122,7 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
     try:
         session = zenoh.open(config)
     except zenoh.ZError as exc:
-        raise FleetError(f"cannot open the fleet's router on {endpoint}: {exc}") from None
+        raise FleetError(f"cannot open the fleet's router on {endpoint}: {zenoh_reason(exc)}") from None
     raw_bus = ZenohBus(session, bytes, lambda raw, key: (key, raw))
     tlog = TlogWriter(out_dir / "fleet.tlog") if out_dir is not None else None
     frames = FrameLog(tlog)

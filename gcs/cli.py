@@ -16,38 +16,38 @@ import argparse
 import sys
 from pathlib import Path
 
+from comms.cli import OneLineParser, finite_float, fleet_id, positive_float, positive_int
 from comms.network import NetworkConfigError, NetworkOpenError, add_network_arguments
 from fleet.errors import FleetError
-from gcs.obstacles import finite
 
 ACTIONS = ("arm", "disarm", "hold", "resume")
 
 
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="scenario file (TOML) of the running fleet")
-    p.add_argument("--fleet-id", default="demo", help="fleet id in the key expressions (default: %(default)s)")
+    p.add_argument("--fleet-id", type=fleet_id, default="demo", help="fleet id in the key expressions (default: %(default)s)")
     add_network_arguments(p)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="gcs", description="Ground control for a running fleet.",
+    parser = OneLineParser(prog="gcs", description="Ground control for a running fleet.",
                                      epilog="exit codes: 0 done, 1 refused, 2 bad input, 3 unreachable")
     groups = parser.add_subparsers(dest="group", required=True)
     mission = groups.add_parser("mission", help="the leader trajectory").add_subparsers(dest="action", required=True)
     start = mission.add_parser("start", help="stream the leader (the scenario's, or one given here) and the fence")
     _common(start)
     shape = start.add_mutually_exclusive_group()
-    shape.add_argument("--line", nargs=2, type=finite, metavar=("VX", "VY"),
+    shape.add_argument("--line", nargs=2, type=finite_float, metavar=("VX", "VY"),
                        help="a straight line from --origin at (VX, VY) m/s")
-    shape.add_argument("--sine", nargs=4, type=finite, metavar=("VX", "VY", "AMPLITUDE_Y", "FREQUENCY_Y"),
+    shape.add_argument("--sine", nargs=4, type=finite_float, metavar=("VX", "VY", "AMPLITUDE_Y", "FREQUENCY_Y"),
                        help="(VX, VY) m/s plus AMPLITUDE_Y sin(FREQUENCY_Y t) m on y, from --origin")
     shape.add_argument("--waypoints", type=Path, metavar="FILE", help="CSV t_s,x_m,y_m, straight lines between")
-    start.add_argument("--origin", nargs=2, type=finite, default=(0.0, 0.0), metavar=("X", "Y"),
+    start.add_argument("--origin", nargs=2, type=finite_float, default=(0.0, 0.0), metavar=("X", "Y"),
                        help="start of --line/--sine in m (default: 0 0)")
     status = groups.add_parser("status", help="live table of the fleet")
     _common(status)
     status.add_argument("--once", action="store_true", help="listen for --seconds, print one table, exit")
-    status.add_argument("--seconds", type=float, default=2.0, help="with --once: how long to listen (default: 2)")
+    status.add_argument("--seconds", type=positive_float, default=2.0, help="with --once: how long to listen (default: 2)")
     obstacle = groups.add_parser("obstacle", help="buoys, with the fence mission protocol")
     ops = obstacle.add_subparsers(dest="op", required=True)
     helps = {"add": "add a buoy at (X, Y) m in the scenario frame, on every vehicle",
@@ -57,17 +57,17 @@ def build_parser() -> argparse.ArgumentParser:
         p = ops.add_parser(op, help=text)
         _common(p)
         p.add_argument("--vehicle", action="append", metavar="NAME", help="a vehicle (repeatable; default: all)")
-        p.add_argument("--timeout", type=float, default=1.5, help="mission protocol timeout in s (default: 1.5)")
-        p.add_argument("--deadline", type=float, default=20.0, help="seconds for the whole transfer (default: 20)")
-    ops.choices["add"].add_argument("x", type=finite, help="x (east) in m")
-    ops.choices["add"].add_argument("y", type=finite, help="y (north) in m")
+        p.add_argument("--timeout", type=positive_float, default=1.5, help="mission protocol timeout in s (default: 1.5)")
+        p.add_argument("--deadline", type=positive_float, default=20.0, help="seconds for the whole transfer (default: 20)")
+    ops.choices["add"].add_argument("x", type=finite_float, help="x (east) in m")
+    ops.choices["add"].add_argument("y", type=finite_float, help="y (north) in m")
     ops.choices["remove"].add_argument("index", type=int)
     for action in ACTIONS:
         p = groups.add_parser(action, help=f"{action} vehicles (COMMAND_LONG, answered by COMMAND_ACK)")
         _common(p)
         p.add_argument("--vehicle", action="append", metavar="NAME", help="a vehicle (repeatable; default: all)")
-        p.add_argument("--timeout", type=float, default=1.0, help="seconds to wait for each ACK (default: 1)")
-        p.add_argument("--retries", type=int, default=3, help="sends before giving up (default: 3)")
+        p.add_argument("--timeout", type=positive_float, default=1.0, help="seconds to wait for each ACK (default: 1)")
+        p.add_argument("--retries", type=positive_int, default=3, help="sends before giving up (default: 3)")
     return parser
 
 

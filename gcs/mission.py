@@ -19,9 +19,10 @@ from comms.messages import ObstacleSet, UavStateMsg, UsvStateMsg
 from comms.mission_protocol import FenceUploader
 from comms.runtime import MAV_STATE_ACTIVE, ProcessBus
 from comms.schedule import tick_of
-from comms.validation import MessageBounds
+from comms.validation import MessageBounds, RejectedMessage, check
 from comms.wire import GCS_SYSID
-from fleet.scenario import load_scenario
+from fleet.errors import FleetError
+from fleet.scenario import Scenario, load_scenario
 from gcs.build import build_ground_control
 from gcs.fence_link import FenceTransfers
 from gcs.leader import LeaderTrajectory
@@ -43,6 +44,18 @@ def chosen_trajectory(args: argparse.Namespace) -> LeaderTrajectory | WaypointTr
     return None
 
 
+def check_trajectory(trajectory: LeaderTrajectory | WaypointTrajectory, scenario: Scenario) -> None:
+    """FleetError unless the vehicles would take every setpoint the trajectory gives over the
+    scenario's duration (comms.validation with the scenario's [plausibility] bounds)."""
+    bounds = MessageBounds.from_config(scenario.plausibility)
+    period_s = 1.0 / scenario.leader.setpoint_rate_hz
+    for k in range(int(scenario.time.duration_s / period_s) + 1):
+        try:
+            check(trajectory.sample(k * period_s), bounds)
+        except RejectedMessage as exc:
+            raise FleetError(f"the leader at t = {k * period_s:g} s would be refused by the vehicles: {exc}") from None
+
+
 def _upload(uploads: FenceTransfers, kinds: dict[int, str], centres, radius_m: float) -> None:
     now = time.monotonic()
     for sysid in kinds:
@@ -55,6 +68,7 @@ def start(args: argparse.Namespace) -> int:
     gcs = build_ground_control(scenario, args.fleet_id)
     trajectory = chosen_trajectory(args)
     if trajectory is not None:
+        check_trajectory(trajectory, scenario)
         gcs.trajectory = trajectory
     period = scenario.time.control_period_s
     kinds = {v.sysid: v.kind for v in scenario.vehicles}

@@ -9,15 +9,15 @@ protocol (COUNT / REQUEST_INT / ITEM_INT / ACK) with its timeouts and retries.
 from __future__ import annotations
 
 import argparse
-import math
 import time
 
 from pymavlink.dialects.v20 import common as mavlink2
 
 from comms import keys
+from comms.messages import ObstacleSet
 from comms.mission_protocol import FenceDownloader, FenceUploader, result_name
 from comms.runtime import ProcessBus
-from comms.validation import MessageBounds
+from comms.validation import MessageBounds, RejectedMessage, check
 from comms.wire import COMPONENT_ID
 from fleet.errors import FleetError
 from fleet.scenario import load_scenario
@@ -58,6 +58,11 @@ def run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     chosen = targets(scenario, args.vehicle)
     radius_m = scenario.avoidance.obstacle_radius_lower_m
+    if args.op == "add":
+        try:
+            check(ObstacleSet(0.0, ((args.x, args.y),)), MessageBounds.from_config(scenario.plausibility))
+        except RejectedMessage as exc:
+            raise FleetError(f"the vehicles would refuse a buoy at ({args.x:g}, {args.y:g}) m: {exc}") from None
     kinds = {v.sysid: v.kind for v in scenario.vehicles}
     with ProcessBus(args, args.fleet_id, GCS_CLI_SYSID, kinds, mavlink2.MAV_TYPE_GCS,
                     MessageBounds.from_config(scenario.plausibility)) as proc:
@@ -84,12 +89,3 @@ def run(args: argparse.Namespace) -> int:
                else result_name(machines[sysid].result) for name, sysid in chosen}
     return report(f"{args.op} ->", results, "MAV_MISSION_ACCEPTED", args.fleet_id)
 
-
-def finite(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
-    return value

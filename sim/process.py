@@ -20,6 +20,7 @@ import time
 from pymavlink.dialects.v20 import common as mavlink2
 
 from comms import keys
+from comms.cli import OneLineParser, positive_float
 from comms.messages import ActuatorCommand
 from comms.network import NetworkConfigError, NetworkOpenError, add_network_arguments
 from comms.runtime import MAV_STATE_ACTIVE, ProcessBus, add_clock_arguments
@@ -32,12 +33,12 @@ from sim.build import build_physics
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="python -m sim", description="The fleet's physics process.")
+    p = OneLineParser(prog="python -m sim", description="The fleet's physics process.")
     p.add_argument("scenario", help="scenario file (TOML)")
-    p.add_argument("--duration", type=float, default=None, metavar="S", help="sim seconds (default: the scenario's)")
+    p.add_argument("--duration", type=positive_float, default=None, metavar="S", help="sim seconds (default: the scenario's)")
     p.add_argument("--seed", type=int, default=0, help="seed of the scenario's [randomization] (default: 0)")
     add_clock_arguments(p, "a tick's commands")
-    p.add_argument("--startup-timeout", type=float, default=60.0, metavar="S",
+    p.add_argument("--startup-timeout", type=positive_float, default=60.0, metavar="S",
                    help="wall time to wait for every process's HEARTBEAT (default: %(default)s)")
     add_network_arguments(p)
     return p.parse_args(argv)

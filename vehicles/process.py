@@ -18,6 +18,7 @@ import time
 from pymavlink.dialects.v20 import common as mavlink2
 
 from comms import keys
+from comms.cli import OneLineParser
 from comms.network import NetworkConfigError, NetworkOpenError, add_network_arguments
 from comms.runtime import MAV_STATE_ACTIVE, MAV_STATE_CRITICAL, ProcessBus, add_clock_arguments
 from comms.mission_protocol import FenceReceiver
@@ -39,7 +40,7 @@ IDLE_WAIT_S = 0.2
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="python -m vehicles", description="One vehicle's controller process.")
+    p = OneLineParser(prog="python -m vehicles", description="One vehicle's controller process.")
     p.add_argument("scenario", help="scenario file (TOML)")
     who = p.add_mutually_exclusive_group(required=True)
     who.add_argument("--vehicle", metavar="NAME", help="vehicle name in the scenario")
