@@ -108,7 +108,8 @@ def run(args: argparse.Namespace) -> int:
                 proc.bus.publish(key, msg)
             proc.custom_mode = int(Mode.HOLD if node.failsafe else node.mode)
             proc.system_status = MAV_STATE_CRITICAL if node.failsafe else MAV_STATE_ACTIVE
-    print(json.dumps({"vehicle": name, "lockstep_input_misses": misses, **timing.summary()}), flush=True)
+    print(json.dumps({"vehicle": name, "lockstep_input_misses": misses, **timing.summary(),
+                      "transport": proc.bus.totals()}), flush=True)
     return 0
 
 
