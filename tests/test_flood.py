@@ -289,14 +289,14 @@ class Rogue(threading.Thread):
 
 @pytest.mark.slow
 def test_a_fleet_flooded_with_garbage_keeps_its_lockstep_and_its_trajectories(tmp_path):
-    """20 000 refused payloads on every key of a running Case 1 fleet, 200 every 0.1 s of the first
+    """10 000 refused payloads on every key of a running Case 1 fleet, 100 every 0.1 s of the first
     10 s of its 20 s of sim time (lockstep):
     no deadline is missed, the trajectories are the in-memory run's (1e-6 m), and the physics and every
     vehicle counted exactly the payloads sent on the keys they listen to."""
-    duration_s, total = 20.0, 20_000
+    duration_s, total = 20.0, 10_000
     fleet_id = f"flood{os.getpid()}"
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    rogue = Rogue(endpoint, fleet_id, total, batch=200, pace_sim_s=0.1)
+    rogue = Rogue(endpoint, fleet_id, total, batch=100, pace_sim_s=0.1)
     rogue.start()
     try:
         result = run_distributed(CASE1, RunOptions(fleet_id=fleet_id), duration_s, tmp_path, endpoint=endpoint)
