@@ -25,7 +25,12 @@ MAV_STATE_CRITICAL = 5
 HEARTBEAT_PERIOD_S = 1.0
 
 
-def add_clock_arguments(parser: argparse.ArgumentParser, waits_for: str) -> None:
+VEHICLE_DEADLINE_MS = 500.0
+PHYSICS_DEADLINE_MS = 2 * VEHICLE_DEADLINE_MS  # a vehicle that waited its whole deadline still makes the tick
+
+
+def add_clock_arguments(parser: argparse.ArgumentParser, waits_for: str,
+                        deadline_ms: float = VEHICLE_DEADLINE_MS) -> None:
     """--fleet-id and the clock flags every fleet process takes; ``waits_for`` names what lockstep waits for."""
     parser.add_argument("--fleet-id", type=cli.fleet_id, default="demo",
                         help="fleet id in the key expressions (default: %(default)s)")
@@ -34,7 +39,7 @@ def add_clock_arguments(parser: argparse.ArgumentParser, waits_for: str) -> None
     clock.add_argument("--realtime", action="store_true", help="real-time clock")
     parser.add_argument("--speed", type=cli.positive_float, default=1.0,
                         help="real-time speed factor (default: %(default)s)")
-    parser.add_argument("--deadline-ms", type=cli.nonnegative_float, default=500.0,
+    parser.add_argument("--deadline-ms", type=cli.nonnegative_float, default=deadline_ms,
                         help=f"lockstep: wall time to wait for {waits_for} (default: %(default)s)")
 
 

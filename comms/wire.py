@@ -82,6 +82,17 @@ class HeartbeatMsg(NamedTuple):
     custom_mode: int
 
 
+class RadioStatusMsg(NamedTuple):
+    """RADIO_STATUS of one vehicle's inbound radio links, as a SiK radio reports its own:
+    ``rx_errors`` frames lost since start (modulo 65,536), ``tx_buffer_free_pct`` of the fullest
+    bandwidth queue; RSSI and noise are not modelled (sent as 255, unknown)."""
+
+    sysid: int
+    rx_errors: int
+    tx_buffer_free_pct: int
+
+
+UNKNOWN_U8 = 255
 STATE_TYPES = {"usv": UsvStateMsg, "uav": UavStateMsg}
 MISSION_MESSAGES = ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_REQUEST_INT", "MISSION_REQUEST",
                     "MISSION_REQUEST_LIST", "MISSION_ACK", "MISSION_CLEAR_ALL")
@@ -110,6 +121,7 @@ class FleetWire:
             keys.COMMAND_ACK: self._read_command_ack,
             keys.MISSION: self._read_mission,
             keys.MISSION_REPLY: self._read_mission_reply,
+            keys.RADIO: self._read_radio,
         }
 
     def encode(self, message: Message | HeartbeatMsg) -> bytes:
@@ -117,6 +129,10 @@ class FleetWire:
             return self._encode_fence(message)
         if isinstance(message, HeartbeatMsg):
             return self.codec.heartbeat(message.mav_type, message.system_status, message.custom_mode)
+        if isinstance(message, RadioStatusMsg):
+            return self.codec.encode_mavlink(mavlink2.MAVLink_radio_status_message(
+                UNKNOWN_U8, UNKNOWN_U8, message.tx_buffer_free_pct, UNKNOWN_U8, UNKNOWN_U8,
+                message.rx_errors % 65536, 0))
         if isinstance(message, mavlink2.MAVLink_message):
             return self.codec.encode_mavlink(message)
         if isinstance(message, VehicleCommand):
@@ -209,6 +225,13 @@ class FleetWire:
         hb: Heartbeat = decode_heartbeat(payload)
         _expect(hb.source_system, sysid, "source system", key)
         return HeartbeatMsg(hb.source_system, hb.mav_type, hb.system_status, hb.custom_mode)
+
+    def _read_radio(self, payload: bytes, key: str, sysid: int | None) -> RadioStatusMsg:
+        """A vehicle's RADIO_STATUS of its own inbound links: its frame's source is the key's vehicle."""
+        msg = self._mavlink(payload, key)
+        _expect_name(msg, ("RADIO_STATUS",), key)
+        _expect(msg.get_srcSystem(), self._vehicle(key, sysid), "source system", key)
+        return RadioStatusMsg(msg.get_srcSystem(), msg.rxerrors, msg.txbuf)
 
     def _read_command(self, payload: bytes, key: str, sysid: int | None) -> VehicleCommand:
         msg = self._mavlink(payload, key)
