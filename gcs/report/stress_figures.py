@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import NullFormatter
 
 DPI = 110
 PANELS = (
@@ -57,6 +58,9 @@ def _figure(rows, x_key: str, x_label: str, line_key: str, line_label: str, radi
             ax.axhline(radii[y_key], color="red", linestyle="--", linewidth=1, label="safety radius")
         if log_x:
             ax.set_xscale("log")
+            ticks = sorted({float(r[x_key]) for r in rows if r[x_key] is not None})
+            ax.set_xticks(ticks, [f"{t / 1000:g}k" for t in ticks])
+            ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel(x_label)
         ax.set_ylabel(y_label)
         ax.grid(True, alpha=0.3)
