@@ -110,7 +110,7 @@ class LinkSettings:
         """The settings as plain values (for stress.json and the table)."""
         return {"profile": self.profile, "loss": self.loss, "burst": None if self.burst is None else
                 dataclasses.asdict(self.burst), "latency_ms": self.latency_ms, "jitter_ms": self.jitter_ms,
-                "bandwidth_bps": self.bandwidth_bps, "link_streams": list(self.streams),
+                "bandwidth_bps": self.bandwidth_bps, "impaired_streams": list(self.streams),
                 "outages": [o.text() for o in self.outages]}
 
 
