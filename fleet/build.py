@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
+from fleet.link_options import LinkSettings
 from fleet.scenario import Scenario
 from gcs.build import build_ground_control, leader_trajectory
 from sim.build import build_physics
@@ -24,6 +25,7 @@ class RunOptions:
     fleet_id: str = "demo"
     wire_fidelity: bool = False
     signing: bool = True  # distributed runs: MAVLink 2 signing on every link (docs/security.md)
+    links: LinkSettings = field(default_factory=LinkSettings)
 
 
 def physics_for(s: Scenario, options: RunOptions) -> Physics:

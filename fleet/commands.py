@@ -8,12 +8,16 @@ import os
 import sys
 from pathlib import Path
 
+from comms import cli
+from comms.network import NetworkConfigError, validate_endpoint
 from fleet.build import RunOptions
 from fleet.errors import FleetError
+from fleet.link_options import add_link_arguments, link_settings, settings_scenario
 from fleet.output import prepare_folder, write_json_atomic, write_pictures, write_trajectory
 from fleet.progress import ProgressBar
 from fleet.run import RunResult, run_in_memory
 from fleet.scenario import GAIN_SET_NAMES, Scenario, load_scenario
+from fleet.stress import add_stress_command
 from vehicles.velocity_loop import CONTROLLERS
 
 
@@ -33,9 +37,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     clock = up.add_mutually_exclusive_group()
     clock.add_argument("--lockstep", action="store_true", help="lockstep clock (the default)")
     clock.add_argument("--realtime", action="store_true", help="real-time clock")
-    up.add_argument("--speed", type=_positive_float, default=1.0, help="real-time speed factor (default: %(default)s)")
-    up.add_argument("--fleet-id", default=None, help="fleet id in the key expressions (default: a fresh one)")
-    up.add_argument("--listen", default="tcp/127.0.0.1:7447", metavar="ENDPOINT",
+    up.add_argument("--speed", type=cli.positive_float, default=1.0, help="real-time speed factor (default: %(default)s)")
+    up.add_argument("--fleet-id", type=cli.fleet_id, default=None, help="fleet id in the key expressions (default: a fresh one)")
+    up.add_argument("--listen", type=_listen_endpoint, default="tcp/127.0.0.1:7447", metavar="ENDPOINT",
                     help="where the fleet's Zenoh router listens, for gcs and other tools (default: %(default)s)")
     up.add_argument("--signing", action=argparse.BooleanOptionalAction, default=True,
                     help="MAVLink 2 signing on every link (default: on; --no-signing for tools that cannot sign)")
@@ -43,32 +47,48 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                     help="the fleet's key, 64 hex digits (default: $FLEET_SIGNING_KEY_FILE, $FLEET_SIGNING_KEY, "
                          "else a fresh key in the run folder, removed at the end)")
     up.set_defaults(handler=cmd_up)
+    add_stress_command(sub, _add_run_options, _positive_int)
 
 
-def _add_run_options(p: argparse.ArgumentParser) -> None:
+def _add_run_options(p: argparse.ArgumentParser, links: bool = True) -> None:
     p.add_argument("scenario", type=Path, help="scenario file (TOML), e.g. scenarios/case1.toml")
     p.add_argument("--out", type=Path, required=True, help="run folder to write")
-    p.add_argument("--duration", type=_positive_float, default=None, metavar="S",
+    p.add_argument("--duration", type=cli.positive_float, default=None, metavar="S",
                    help="sim time to run in seconds (default: the scenario's time.duration_s)")
     p.add_argument("--gains", choices=GAIN_SET_NAMES, default="default",
                    help="gain set: the paper's printed values or the project's default (default: %(default)s)")
     p.add_argument("--no-quantization", action="store_true", help="send the unquantized commands to the actuators")
     p.add_argument("--seed", type=int, default=0, help="seed of the scenario's [randomization] (default: %(default)s)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures and the .rrd recording")
+    if links:
+        add_link_arguments(p)
 
 
-def _positive_float(text: str) -> float:
+def _positive_int(text: str) -> int:
     try:
-        value = float(text)
+        value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not value > 0 or value != value or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, got {text!r}")
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {text!r}")
     return value
 
 
+def _listen_endpoint(text: str) -> str:
+    try:
+        return validate_endpoint(text, flag="--listen")
+    except NetworkConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("--listen ")) from None
+
+
 def _options(args: argparse.Namespace, controller: str) -> RunOptions:
-    return RunOptions(gains=args.gains, controller=controller, quantization=not args.no_quantization, seed=args.seed)
+    return RunOptions(gains=args.gains, controller=controller, quantization=not args.no_quantization, seed=args.seed,
+                      links=link_settings(args))
+
+
+def _load(args: argparse.Namespace) -> Scenario:
+    """The scenario with the command line's link settings."""
+    return settings_scenario(load_scenario(args.scenario), link_settings(args))
 
 
 def _run(args: argparse.Namespace, scenario: Scenario, controller: str) -> RunResult:
@@ -85,7 +105,7 @@ def _write_run_folder(args: argparse.Namespace, out: Path, scenario: Scenario, r
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    scenario = load_scenario(args.scenario)
+    scenario = _load(args)
     out = prepare_folder(args.out)
     _write_run_folder(args, out, scenario, _run(args, scenario, args.controller))
     return 0
@@ -96,11 +116,11 @@ def cmd_up(args: argparse.Namespace) -> int:
     from fleet.fleet_signing import fleet_key
     from fleet.up import run_distributed
 
-    scenario = load_scenario(args.scenario)
+    scenario = _load(args)
     out = prepare_folder(args.out)
     fleet_id = args.fleet_id or f"up{os.getpid()}"
     options = RunOptions(gains=args.gains, controller=args.controller, quantization=not args.no_quantization,
-                         seed=args.seed, fleet_id=fleet_id, signing=args.signing)
+                         seed=args.seed, fleet_id=fleet_id, signing=args.signing, links=link_settings(args))
     try:
         signing = fleet_key(args.signing, out, args.signing_key_file)
     except SigningConfigError as exc:
@@ -119,7 +139,7 @@ def cmd_up(args: argparse.Namespace) -> int:
 def cmd_compare(args: argparse.Namespace) -> int:
     from gcs.report.figures import draw_comparison_figures
 
-    scenario = load_scenario(args.scenario)
+    scenario = _load(args)
     out = prepare_folder(args.out)
     results = {}
     for controller in CONTROLLERS:
@@ -154,6 +174,10 @@ def print_summary(result: RunResult, out: Path, pictures: list[Path]) -> None:
         f"metrics:    {out / 'metrics.json'}",
         f"trajectory: {out / 'trajectory.npz'}",
     ]
+    for stream, t in (m.get("link_streams") or {}).items():
+        lines.insert(-2, f"links {stream}: {100 * t['delivered_ratio']:.1f} % delivered over {t['links']} links "
+                         f"(lost {t['lost']}, of which cut {t['cut']}, queue drops {t['queue_drops']}; "
+                         f"busiest link peak {t['bps_peak_max']:.0f} bit/s)")
     if pictures:
         lines.append(f"figures:    {out}/fig*.png ({len(pictures) - 1} PNG), recording: {out / 'recording.rrd'}")
     print("\n".join(lines), file=sys.stdout)

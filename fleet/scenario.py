@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from fleet.errors import ScenarioError
+from fleet.link_schema import LinksConfig, check_links
 from fleet.schema_reader import choice, nonnegative, positive, read_table, vector
 
 SCHEMA_VERSION = 1
@@ -179,6 +180,18 @@ class FailsafeConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class PlausibilityConfig:
+    """The largest magnitude a received message may carry; beyond it (or not finite) the message is
+    dropped and counted as ``rejected`` (comms.validation, docs/bad-input.md)."""
+
+    position_max_m: float = positive()
+    speed_max_m_s: float = positive()
+    acceleration_max_m_s2: float = positive()
+    angular_rate_max_rad_s: float = positive()
+    time_max_s: float = positive()
+
+
+@dataclass(frozen=True, slots=True)
 class ReportConfig:
     first_figure_number: int = positive()
     transient_s: float = nonnegative()
@@ -266,10 +279,12 @@ class Scenario:
     known_model: KnownModelConfig
     uav_mission: UavMissionConfig
     failsafe: FailsafeConfig
+    plausibility: PlausibilityConfig
     report: ReportConfig
     randomization: RandomizationConfig
     gains: GainSets
     obstacles: tuple[ObstacleConfig, ...] = ()
+    links: LinksConfig = LinksConfig()
     source: str = ""
 
     def vehicle(self, name: str) -> VehicleConfig:
@@ -292,6 +307,8 @@ def load_scenario(path: str | Path) -> Scenario:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ScenarioError("<file>", source, f"cannot read: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError("<file>", source, f"not UTF-8 text (byte {exc.start})") from None
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -344,6 +361,7 @@ def _check_consistency(s: Scenario) -> None:
     kinds = [v.kind for v in s.vehicles]
     if kinds.count("uav") != 1 or kinds[0] != "uav":
         raise ScenarioError("vehicles", kinds, "exactly one UAV, listed first, then the USVs")
+    check_links(s.links, names)
     g = s.graph
     if sorted(g.agent_order) != sorted(names):
         raise ScenarioError("graph.agent_order", g.agent_order, f"must list every vehicle once: {names}")

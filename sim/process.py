@@ -20,36 +20,44 @@ import time
 from pymavlink.dialects.v20 import common as mavlink2
 
 from comms import keys
+from comms.cli import OneLineParser, positive_float
 from comms.messages import ActuatorCommand
 from comms.network import NetworkConfigError, NetworkOpenError, add_network_arguments
-from comms.runtime import MAV_STATE_ACTIVE, ProcessBus, add_clock_arguments
+from comms.runtime import MAV_STATE_ACTIVE, PHYSICS_DEADLINE_MS, ProcessBus, add_clock_arguments
+from comms.validation import MessageBounds
 from comms.wire import GCS_SYSID, PHYSICS_SYSID, HeartbeatMsg
 from comms.zenoh_bus import ZenohSubscription
 from fleet.errors import FleetError
+from fleet.link_options import add_link_arguments, link_settings, settings_scenario
+from fleet.links import node_links
 from fleet.scenario import load_scenario
 from sim.build import build_physics
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="python -m sim", description="The fleet's physics process.")
+    p = OneLineParser(prog="python -m sim", description="The fleet's physics process.")
     p.add_argument("scenario", help="scenario file (TOML)")
-    p.add_argument("--duration", type=float, default=None, metavar="S", help="sim seconds (default: the scenario's)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the scenario's [randomization] (default: 0)")
-    add_clock_arguments(p, "a tick's commands")
-    p.add_argument("--startup-timeout", type=float, default=60.0, metavar="S",
+    p.add_argument("--duration", type=positive_float, default=None, metavar="S", help="sim seconds (default: the scenario's)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the scenario's [randomization] and of the link "
+                   "model (default: 0)")
+    add_link_arguments(p)
+    add_clock_arguments(p, "a tick's commands", PHYSICS_DEADLINE_MS)
+    p.add_argument("--startup-timeout", type=positive_float, default=60.0, metavar="S",
                    help="wall time to wait for every process's HEARTBEAT (default: %(default)s)")
     add_network_arguments(p)
     return p.parse_args(argv)
 
 
 def run(args: argparse.Namespace) -> dict:
-    scenario = load_scenario(args.scenario)
+    scenario = settings_scenario(load_scenario(args.scenario), link_settings(args))
     physics = build_physics(scenario, args.seed, args.fleet_id)
+    links = node_links(scenario, args.seed, PHYSICS_SYSID)
     physics.warm_up()
     kinds = {v.sysid: v.kind for v in scenario.vehicles}
     duration_s = scenario.time.duration_s if args.duration is None else args.duration
     ticks = int(round(duration_s / scenario.time.control_period_s))
-    with ProcessBus(args, args.fleet_id, PHYSICS_SYSID, kinds, mavlink2.MAV_TYPE_GENERIC) as node:
+    with ProcessBus(args, args.fleet_id, PHYSICS_SYSID, kinds, mavlink2.MAV_TYPE_GENERIC,
+                    MessageBounds.from_config(scenario.plausibility)) as node:
         commands = node.bus.subscribe(keys.every_vehicle(args.fleet_id, keys.ACTUATOR))
         heartbeats = node.bus.subscribe(keys.every_vehicle(args.fleet_id, keys.HEARTBEAT))
         missing = wait_for_heartbeats(node, heartbeats, set(kinds) | {GCS_SYSID}, args.startup_timeout)
@@ -68,7 +76,8 @@ def run(args: argparse.Namespace) -> dict:
                 _sleep_until(started + (t + physics.dt_s) / args.speed, node)
             else:
                 commands.wait(lambda pending, t=t: _all_stamped(pending, t, kinds), args.deadline_ms / 1000.0)
-            for key, msg in physics.step(commands.drain()):
+            received = commands.drain()
+            for key, msg in physics.step(received if links is None else links.filter(received, t)):
                 node.bus.publish(key, msg)
             node.heartbeat()
         wall_s = time.perf_counter() - started
@@ -79,6 +88,7 @@ def run(args: argparse.Namespace) -> dict:
             "lockstep_deadline_misses": sum(v.missed_commands for v in physics.vehicles.values()),
             "transport": node.bus.totals(),
             "signing": node.signing_report(),
+            "links": {} if links is None else links.report(),
         }
 
 

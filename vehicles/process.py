@@ -18,13 +18,18 @@ import time
 from pymavlink.dialects.v20 import common as mavlink2
 
 from comms import keys
+from comms.cli import OneLineParser
 from comms.network import NetworkConfigError, NetworkOpenError, add_network_arguments
 from comms.runtime import MAV_STATE_ACTIVE, MAV_STATE_CRITICAL, ProcessBus, add_clock_arguments
 from comms.mission_protocol import FenceReceiver
-from comms.schedule import every_ticks
-from comms.wire import COMPONENT_ID
+from comms.schedule import every_ticks, is_due, tick_of
+from comms.validation import MessageBounds
+from comms.wire import COMPONENT_ID, RadioStatusMsg
 from comms.zenoh_bus import ZenohSubscription
 from fleet.errors import FleetError
+from fleet.link_options import add_link_arguments, link_settings, settings_scenario
+from fleet.link_rates import leader_rate_hz
+from fleet.links import node_links
 from fleet.scenario import GAIN_SET_NAMES, load_scenario
 from vehicles.build import build_vehicle
 from comms.messages import ObstacleSet
@@ -38,7 +43,7 @@ IDLE_WAIT_S = 0.2
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="python -m vehicles", description="One vehicle's controller process.")
+    p = OneLineParser(prog="python -m vehicles", description="One vehicle's controller process.")
     p.add_argument("scenario", help="scenario file (TOML)")
     who = p.add_mutually_exclusive_group(required=True)
     who.add_argument("--vehicle", metavar="NAME", help="vehicle name in the scenario")
@@ -46,6 +51,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--gains", choices=GAIN_SET_NAMES, default="default", help="gain set (default: %(default)s)")
     p.add_argument("--controller", choices=CONTROLLERS, default="proposed", help="(default: %(default)s)")
     p.add_argument("--no-quantization", action="store_true", help="send unquantized actuator commands")
+    p.add_argument("--seed", type=int, default=0, help="seed of the run's link model (default: %(default)s)")
+    add_link_arguments(p)
     add_clock_arguments(p, "a tick's inputs (real time: compute on each state with what has arrived)")
     add_network_arguments(p)
     return p.parse_args(argv)
@@ -64,7 +71,7 @@ def _vehicle_name(scenario, args: argparse.Namespace) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    scenario = load_scenario(args.scenario)
+    scenario = settings_scenario(load_scenario(args.scenario), link_settings(args))
     name = _vehicle_name(scenario, args)
     node = build_vehicle(scenario, name, args.fleet_id, args.gains, args.controller, not args.no_quantization)
     me = scenario.vehicle(name)
@@ -72,16 +79,20 @@ def run(args: argparse.Namespace) -> int:
     period = scenario.time.control_period_s
     inbox = LockstepInbox(
         me.sysid, node.state_type, set(kinds), node.setup.role.leader_weight > 0, period,
-        node.broadcast_every, every_ticks(scenario.leader.setpoint_rate_hz, period),
+        node.broadcast_every, every_ticks(leader_rate_hz(scenario), period),
     )
+    links = node_links(scenario, args.seed, me.sysid)
     node.warm_up()
     misses = 0
     timing = ControlTiming(period, args.speed if args.realtime else None)
-    with ProcessBus(args, args.fleet_id, me.sysid, kinds, MAV_TYPES[me.kind]) as proc:
+    with ProcessBus(args, args.fleet_id, me.sysid, kinds, MAV_TYPES[me.kind],
+                    MessageBounds.from_config(scenario.plausibility)) as proc:
         subs = {keys.parse_key(k)[2]: proc.bus.subscribe(k) for k in node.subscriptions(args.fleet_id)}
         state_sub = subs[keys.STATE]
         mission = proc.bus.subscribe(keys.vehicle_key(args.fleet_id, me.sysid, keys.MISSION))
         reply_key = keys.vehicle_key(args.fleet_id, me.sysid, keys.MISSION_REPLY)
+        radio_key = keys.vehicle_key(args.fleet_id, me.sysid, keys.RADIO)
+        radio_every = every_ticks(scenario.links.radio_status_rate_hz, period)
         fence = FenceReceiver(me.sysid, COMPONENT_ID, radius_m=scenario.avoidance.obstacle_radius_lower_m,
                               fence=[tuple(o.position_m) for o in scenario.obstacles if o.appear_at_s == 0.0],
                               on_fence=lambda centres: _fence_changed(proc, node, args.fleet_id, centres))
@@ -101,12 +112,19 @@ def run(args: argparse.Namespace) -> int:
             if not args.realtime and not _wait_complete(inbox, subs, t, args.deadline_ms / 1000.0):
                 misses += 1
             timing.record(t, time.perf_counter())
-            for key, msg in node.step(inbox.take(t)):
+            heard = inbox.take(t)
+            for key, msg in node.step(heard if links is None else links.filter(heard, t), t):
                 proc.bus.publish(key, msg)
+            if is_due(tick_of(t, period), radio_every):
+                lost, free_pct = (0, 100) if links is None else links.radio_summary()
+                proc.bus.publish(radio_key, RadioStatusMsg(me.sysid, lost, free_pct))
             proc.custom_mode = int(Mode.HOLD if node.failsafe else node.mode)
             proc.system_status = MAV_STATE_CRITICAL if node.failsafe else MAV_STATE_ACTIVE
-    print(json.dumps({"vehicle": name, "lockstep_input_misses": misses, **timing.summary(),
-                      "signing": proc.signing_report()}), flush=True)
+    report = {"vehicle": name, "lockstep_input_misses": misses, **timing.summary(), "transport": proc.bus.totals(),
+              "signing": proc.signing_report()}
+    if links is not None:
+        report["links"] = links.report()
+    print(json.dumps(report), flush=True)
     return 0
 
 
