@@ -341,7 +341,7 @@ def _bad_inputs(tmp_path: Path) -> list[tuple[list[str], str]]:
         ([*py, "sim", c1, "--duration", "inf"], "--duration"),
         ([*py, "sim", c1, "--realtime", "--speed", "0"], "--speed"),
         ([*py, "sim", unit], "position_max_km"),
-        ([*py, "sim", c1, "--connect", "nonsense"], "--connect"),
+        ([*py, "sim", c1, "--connect", "nonsense", "--no-signing"], "--connect"),
         ([*py, "gcs", "arm", c1, "--vehicle", "nosuch"], "unknown vehicle nosuch"),
         ([*py, "gcs", "status", c1, "--seconds", "-1"], "--seconds"),
         ([*py, "gcs", "mission", "start", c1, "--waypoints", str(tmp_path / "nosuch.csv")], "cannot read"),
