@@ -299,7 +299,9 @@ def test_a_fleet_flooded_with_garbage_keeps_its_lockstep_and_its_trajectories(tm
     rogue = Rogue(endpoint, fleet_id, total, batch=100, pace_sim_s=0.1)
     rogue.start()
     try:
-        result = run_distributed(CASE1, RunOptions(fleet_id=fleet_id), duration_s, tmp_path, endpoint=endpoint)
+        # unsigned: the decoders are what this exercises (tests/test_signing_fleet.py floods a signed fleet)
+        result = run_distributed(CASE1, RunOptions(fleet_id=fleet_id, signing=False), duration_s, tmp_path,
+                                 endpoint=endpoint)
     finally:
         rogue.stop.set()
         rogue.join(timeout=60.0)

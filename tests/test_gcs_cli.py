@@ -19,7 +19,7 @@ def fleet(tmp_path_factory):
     fleet_id = f"gcs{os.getpid()}"
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     out = tmp_path_factory.mktemp("gcs")
-    launcher = start_fleet(out, fleet_id, endpoint, "--duration", "80", "--realtime", "--speed", "4",
+    launcher = start_fleet(out, fleet_id, endpoint, "--duration", "200", "--realtime", "--speed", "4",
                            "--loss", "0.1", "--link-streams", "neighbour")
     yield endpoint, fleet_id, run_key_file(out)
     launcher.send_signal(signal.SIGINT)
@@ -70,7 +70,7 @@ def test_status_shows_signing_on_with_no_frame_refused(fleet):
     lines = done.stdout.strip().splitlines()
     assert lines[-7] == (f"signing: on, key {SigningKey.from_file(key, 'test').key_id}; frames refused: "
                          "unsigned 0, bad_signature 0, replay 0, stale 0")
-    assert all(line.split()[-1] == "0" for line in lines[-5:])
+    assert all(line.split()[10] == "0" for line in lines[-5:])  # the refused column
 
 
 def test_a_tool_without_the_key_is_told_and_one_with_another_key_is_not_obeyed(fleet, tmp_path):

@@ -26,6 +26,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
 from comms import keys
+from comms.mavlink_codec import CodecError
 from comms.messages import ActuatorCommand, LeaderSetpoint, ObstacleSet, VehicleCommand
 from comms.modes import MAV_CMD_DO_SET_MODE, Mode
 from comms.network import NetworkOpenError, open_session, zenoh_config
@@ -104,14 +105,25 @@ class Rogue(threading.Thread):
                 sub.undeclare()
             session.close()
 
+    def _newest_command_time(self, heard: dict[str, bytes]) -> float | None:
+        """The stamp of an actuator command overheard, read on its own key (the rogue's own forgeries,
+        which it hears too, do not read as one)."""
+        for key, payload in heard.items():
+            if key.endswith("/" + keys.ACTUATOR):
+                try:
+                    return self._reader.decode(payload, key).time_s
+                except CodecError:
+                    continue
+        return None
+
     def _round(self, session) -> None:
         with self._lock:
             heard = dict(self._heard)
             fence = self._fence
-        sample = next((p for k, p in heard.items() if k.endswith("/" + keys.ACTUATOR)), None)
-        if sample is None:
+        t = self._newest_command_time(heard)
+        if t is None:
             return  # the fleet is not running yet
-        t = self._reader.decode(sample, keys.vehicle_key(self.fleet_id, 1, keys.ACTUATOR)).time_s + 0.01
+        t += 0.01
         fid = self.fleet_id
         for kind, wires in self._forgers.items():
             for sysid, vehicle_kind in self.vehicles.items():
