@@ -97,18 +97,10 @@ class LinkPlan:
         configs = [*self.classes.values(), *self.pairs.values()]
         return bool(self.outages) or any(not c.is_perfect for c in configs)
 
-    def fitted_rate_hz(self, stream: str, sender: int, receivers: Iterable[int], frame_bytes: int,
-                       nominal_rate_hz: float, budget_share: float) -> float:
-        """The sender's rate on ``stream``: nominal, or what ``budget_share`` of the tightest
-        bandwidth cap on its links to ``receivers`` carries of ``frame_bytes`` frames (0: always nominal)."""
-        rate = nominal_rate_hz
-        if budget_share <= 0.0:
-            return rate
-        for receiver in receivers:
-            bucket = self.config(stream, sender, receiver).bandwidth
-            if bucket is not None:
-                rate = min(rate, budget_share * bucket.rate_bps / (8 * frame_bytes))
-        return rate
+    def tightest_cap_bps(self, stream: str, sender: int, receivers: Iterable[int]) -> float | None:
+        """The lowest bandwidth cap on the sender's ``stream`` links to ``receivers`` (None: no cap)."""
+        caps = [b.rate_bps for r in receivers if (b := self.config(stream, sender, r).bandwidth) is not None]
+        return min(caps) if caps else None
 
 
 def link_name(stream: str, sender: int, receiver: int) -> str:

@@ -3,9 +3,10 @@
 A sender on a capped link (a token bucket of ``rate_bps``) sends no faster
 than ``links.budget_share`` of the tightest cap among its receivers carries,
 in whole control ticks, so it does not overflow the radio's queue; an
-uncapped link keeps the nominal rate. The frame length charged is the full
-MAVLink 2 frame of the stream's message (its payload untruncated, the worst
-case). A coarser quantization would not help: the fields are float32 and keep
+uncapped link keeps the nominal rate. The frame length charged is the
+worst case of the stream's MAVLink 2 frame: its payload untruncated and the
+13-byte signature included (a fleet that does not sign leaves the rest of
+its budget unused). A coarser quantization would not help: the fields are float32 and keep
 their width whatever their resolution, so the rate is the only knob.
 Every process derives the same rates from the same scenario.
 """
@@ -14,6 +15,7 @@ from __future__ import annotations
 
 import math
 
+from comms.link_model import SIGNATURE_LEN
 from comms.link_plan import LinkPlan
 from comms.mavlink_codec import MavlinkCodec
 from comms.messages import LeaderSetpoint, PositionBroadcast
@@ -22,34 +24,41 @@ from fleet.link_schema import link_plan
 from fleet.scenario import Scenario
 
 _CODEC = MavlinkCodec(GCS_SYSID, COMPONENT_ID)
-POSITION_FRAME_BYTES = _CODEC.frame_size(PositionBroadcast(1, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0))
-LEADER_FRAME_BYTES = _CODEC.frame_size(LeaderSetpoint(1.0, (1.0, 1.0), (1.0, 1.0), (1.0, 1.0)))
+POSITION_FRAME_BYTES = _CODEC.frame_size(PositionBroadcast(1, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)) + SIGNATURE_LEN
+LEADER_FRAME_BYTES = _CODEC.frame_size(LeaderSetpoint(1.0, (1.0, 1.0), (1.0, 1.0), (1.0, 1.0))) + SIGNATURE_LEN
 
 
 def scenario_link_plan(s: Scenario, seed: int) -> LinkPlan:
     return link_plan(s.links, {v.name: v.sysid for v in s.vehicles}, seed)
 
 
-def _whole_ticks(rate_hz: float, nominal_hz: float, control_period_s: float) -> float:
-    """``rate_hz`` rounded down to a whole number of ticks between messages (the nominal if not below it)."""
-    if rate_hz >= nominal_hz:
+def fitted_rate_hz(nominal_hz: float, cap_bps: float | None, frame_bytes: int, budget_share: float,
+                   window_s: float, control_period_s: float) -> float:
+    """The nominal rate, or under a cap the fastest whole-tick rate whose frames in any window of
+    ``window_s`` (the window of ``bps_peak``, half open) fit ``budget_share`` of the cap: up to
+    ``ceil(W / period)`` frames fall in one, not just ``W / period``."""
+    every = max(1, round(1.0 / (nominal_hz * control_period_s)))
+    if cap_bps is None or budget_share <= 0.0:
         return nominal_hz
-    every = max(1, math.ceil(1.0 / (rate_hz * control_period_s) - 1e-9))
-    return 1.0 / (every * control_period_s)
+    bits, budget_bits = 8 * frame_bytes, budget_share * cap_bps * window_s
+    every = max(every, math.ceil(bits / (budget_share * cap_bps * control_period_s) - 1e-9))  # the mean
+    frames_per_window = max(1, math.floor(budget_bits / bits))
+    while math.ceil(window_s / (every * control_period_s) - 1e-9) > frames_per_window:
+        every += 1  # at most W / dt steps: then one frame per window
+    nominal_every = max(1, round(1.0 / (nominal_hz * control_period_s)))
+    return nominal_hz if every == nominal_every else 1.0 / (every * control_period_s)
 
 
 def broadcast_rate_hz(s: Scenario, sysid: int) -> float:
     """The position broadcast rate of vehicle ``sysid``."""
-    nominal = s.communication.position_broadcast_rate_hz
     others = [v.sysid for v in s.vehicles if v.sysid != sysid]
-    rate = scenario_link_plan(s, 0).fitted_rate_hz("neighbour", sysid, others, POSITION_FRAME_BYTES, nominal,
-                                                   s.links.budget_share)
-    return _whole_ticks(rate, nominal, s.time.control_period_s)
+    cap = scenario_link_plan(s, 0).tightest_cap_bps("neighbour", sysid, others)
+    return fitted_rate_hz(s.communication.position_broadcast_rate_hz, cap, POSITION_FRAME_BYTES,
+                          s.links.budget_share, s.links.rate_window_s, s.time.control_period_s)
 
 
 def leader_rate_hz(s: Scenario) -> float:
     """The GCS's leader setpoint rate."""
-    nominal = s.leader.setpoint_rate_hz
-    rate = scenario_link_plan(s, 0).fitted_rate_hz("leader", GCS_SYSID, [v.sysid for v in s.vehicles],
-                                                   LEADER_FRAME_BYTES, nominal, s.links.budget_share)
-    return _whole_ticks(rate, nominal, s.time.control_period_s)
+    cap = scenario_link_plan(s, 0).tightest_cap_bps("leader", GCS_SYSID, [v.sysid for v in s.vehicles])
+    return fitted_rate_hz(s.leader.setpoint_rate_hz, cap, LEADER_FRAME_BYTES, s.links.budget_share,
+                          s.links.rate_window_s, s.time.control_period_s)

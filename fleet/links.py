@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from typing import Any
 
+from comms.link_model import SIGNATURE_LEN
 from comms.link_plan import LinkPlan, NodeLinks, merge_reports, stream_totals
 from comms.messages import Message, VehicleCommand
 from comms.wire import GCS_SYSID, PHYSICS_SYSID, RECORDER_SYSID, FleetWire
@@ -16,11 +17,13 @@ _RECENT_LIMIT = 512
 
 
 class FrameSizer:
-    """The MAVLink 2 frame length of a message, in bytes, as the fleet's wire sends it."""
+    """The MAVLink 2 frame length of a message, in bytes, as the fleet's wire sends it: with the
+    13-byte signature when the fleet signs (in memory too, so a sweep charges what ``fleet up`` sends)."""
 
-    def __init__(self, wire: FleetWire) -> None:
+    def __init__(self, wire: FleetWire, signed: bool) -> None:
         self._wire = wire
         self._size = wire.codec.frame_size
+        self._extra = SIGNATURE_LEN if signed else 0
         self._recent: dict[int, tuple[Message, int]] = {}  # id -> (message kept alive, size)
 
     def __call__(self, message: Message) -> int:
@@ -29,9 +32,9 @@ class FrameSizer:
         if hit is not None and hit[0] is message:
             return hit[1]
         if isinstance(message, VehicleCommand):
-            size = len(self._wire.encode(message))
+            size = len(self._wire.encode(message)) + self._extra
         else:
-            size = self._size(message)
+            size = self._size(message) + self._extra
         if len(self._recent) >= _RECENT_LIMIT:
             self._recent.clear()
         self._recent[id(message)] = (message, size)
@@ -57,19 +60,19 @@ class FleetLinks:
         return [n.report() for n in self._receivers.values()]
 
 
-def frame_sizer(s: Scenario) -> FrameSizer:
-    return FrameSizer(FleetWire(RECORDER_SYSID, {v.sysid: v.kind for v in s.vehicles}))
+def frame_sizer(s: Scenario, signed: bool) -> FrameSizer:
+    return FrameSizer(FleetWire(RECORDER_SYSID, {v.sysid: v.kind for v in s.vehicles}), signed)
 
 
-def fleet_links(s: Scenario, seed: int) -> FleetLinks | None:
+def fleet_links(s: Scenario, seed: int, signed: bool) -> FleetLinks | None:
     """The run's links, or None when the scenario's link model is off (every link perfect, no outage)."""
     plan = scenario_link_plan(s, seed)
-    return FleetLinks(plan, frame_sizer(s)) if plan.enabled else None
+    return FleetLinks(plan, frame_sizer(s, signed)) if plan.enabled else None
 
 
-def node_links(s: Scenario, seed: int, receiver_sysid: int) -> NodeLinks | None:
+def node_links(s: Scenario, seed: int, receiver_sysid: int, signed: bool) -> NodeLinks | None:
     """One process's inbound links (the distributed run), or None when the link model is off."""
-    links = fleet_links(s, seed)
+    links = fleet_links(s, seed, signed)
     return None if links is None else links.receiver(receiver_sysid)
 
 

@@ -55,7 +55,7 @@ def run_in_memory(scenario: Scenario, options: RunOptions, duration_s: float | N
         leader_trajectory(scenario), scenario.known_model.usv_hand_point_distance_m, options.fleet_id,
     )
     recorder_inbox = _subscribe_all(bus, recorder.subscriptions())
-    links = fleet_links(scenario, options.seed)
+    links = fleet_links(scenario, options.seed, options.signing)
     if links is not None:
         inboxes = [_through(links.receiver(v.sysid), inbox) for v, inbox in zip(scenario.vehicles, inboxes)]
         physics_inbox = _through(links.receiver(PHYSICS_SYSID), physics_inbox)

@@ -213,7 +213,7 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
         raise FleetError(f"recorded {collator.next_tick} of {last_tick + 1} ticks; physics said: {children[0].stdout}")
     physics_counters = json.loads(children[0].stdout.strip().splitlines()[-1])
     vehicle_reports = _vehicle_reports(children[1:-1])
-    links_enabled = fleet_links(scenario, options.seed) is not None
+    links_enabled = fleet_links(scenario, options.seed, options.signing) is not None
     traj = recorder.arrays()
     traj.update(scenario_constants(scenario))
     traj["obstacles_xy_m"] = np.array(list(obstacle_since), dtype=float).reshape(-1, 2)

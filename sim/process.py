@@ -51,7 +51,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 def run(args: argparse.Namespace) -> dict:
     scenario = settings_scenario(load_scenario(args.scenario), link_settings(args))
     physics = build_physics(scenario, args.seed, args.fleet_id)
-    links = node_links(scenario, args.seed, PHYSICS_SYSID)
+    links = node_links(scenario, args.seed, PHYSICS_SYSID, args.signing)
     physics.warm_up()
     kinds = {v.sysid: v.kind for v in scenario.vehicles}
     duration_s = scenario.time.duration_s if args.duration is None else args.duration

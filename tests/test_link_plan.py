@@ -188,3 +188,24 @@ def test_radio_status_carries_a_vehicles_inbound_losses_and_queue_fill():
     wire = FleetWire(2, {2: "usv", 3: "usv"})
     frame = wire.encode(RadioStatusMsg(2, lost + 65536, free_pct))
     assert wire.decode(frame, keys.vehicle_key("f", 2, keys.RADIO)) == RadioStatusMsg(2, lost, free_pct)
+
+
+@pytest.mark.parametrize("cap_bps", [600.0, 1200.0, 2400.0, 4800.0, 7680.0, 9600.0, 46080.0])
+@pytest.mark.parametrize("frame_bytes", [53, 78])
+def test_a_fitted_stream_never_puts_more_than_its_share_in_any_window(cap_bps, frame_bytes):
+    """Frames every `every` ticks: the fullest window (t - W, t] holds floor(W / period) + 1 of them."""
+    from fleet.link_rates import fitted_rate_hz
+
+    rate = fitted_rate_hz(100.0, cap_bps, frame_bytes, 0.8, 1.0, 0.01)
+    every = round(1.0 / (rate * 0.01))
+    assert abs(1.0 / (every * 0.01) - rate) < 1e-9  # whole ticks
+    sends = [k * every * 0.01 for k in range(int(30 / (every * 0.01)))]
+    fullest = max(sum(1 for s in sends if t - 1.0 < s <= t) for t in sends)
+    if 8 * frame_bytes <= 0.8 * cap_bps:
+        assert fullest * 8 * frame_bytes <= 0.8 * cap_bps
+    else:
+        assert fullest == 1  # a budget smaller than a frame: one frame per window
+    faster = 1.0 / ((every - 1) * 0.01) if every > 1 else None
+    if faster is not None and faster <= 100.0 and 8 * frame_bytes <= 0.8 * cap_bps:
+        sends = [k * (every - 1) * 0.01 for k in range(int(30 / ((every - 1) * 0.01)))]
+        assert max(sum(1 for s in sends if t - 1.0 < s <= t) for t in sends) * 8 * frame_bytes > 0.8 * cap_bps

@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
         me.sysid, node.state_type, set(kinds), node.setup.role.leader_weight > 0, period,
         node.broadcast_every, every_ticks(leader_rate_hz(scenario), period),
     )
-    links = node_links(scenario, args.seed, me.sysid)
+    links = node_links(scenario, args.seed, me.sysid, args.signing)
     node.warm_up()
     misses = 0
     timing = ControlTiming(period, args.speed if args.realtime else None)
