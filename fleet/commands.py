@@ -9,6 +9,9 @@ import sys
 from pathlib import Path
 
 from fleet.build import RunOptions
+from fleet.access_control import GCS_STATUS
+from fleet.credentials import RUN_FOLDER_NAME, client_file_name
+from fleet.credentials import add_command as add_access_control_command
 from fleet.output import prepare_folder, write_json_atomic, write_pictures, write_trajectory
 from fleet.progress import ProgressBar
 from fleet.run import RunResult, run_in_memory
@@ -36,7 +39,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     up.add_argument("--fleet-id", default=None, help="fleet id in the key expressions (default: a fresh one)")
     up.add_argument("--listen", default="tcp/127.0.0.1:7447", metavar="ENDPOINT",
                     help="where the fleet's Zenoh router listens, for gcs and other tools (default: %(default)s)")
+    up.add_argument("--access-control", action="store_true",
+                    help="the router admits only the fleet's users (fresh passwords in OUT/access-control) and lets "
+                         "each role put and subscribe only on its own keys (docs/security.md)")
     up.set_defaults(handler=cmd_up)
+    add_access_control_command(sub)
 
 
 def _add_run_options(p: argparse.ArgumentParser) -> None:
@@ -94,10 +101,12 @@ def cmd_up(args: argparse.Namespace) -> int:
     options = RunOptions(gains=args.gains, controller=args.controller, quantization=not args.no_quantization,
                          seed=args.seed, fleet_id=fleet_id)
     print(f"fleet {fleet_id}: starting physics, {len(scenario.vehicles)} vehicles and the GCS", file=sys.stderr)
+    credentials = (f" --config {out / RUN_FOLDER_NAME / client_file_name(GCS_STATUS)}"
+                   if args.access_control else "")
     print(f"fleet {fleet_id}: router on {args.listen}; e.g. gcs status {args.scenario} --fleet-id {fleet_id} "
-          f"--mode client --connect {args.listen}", file=sys.stderr)
+          f"--mode client --connect {args.listen}{credentials}", file=sys.stderr)
     result = run_distributed(args.scenario, options, args.duration, out, realtime=args.realtime, speed=args.speed,
-                             endpoint=args.listen)
+                             endpoint=args.listen, access_control=args.access_control)
     _write_run_folder(args, out, scenario, result)
     print(f"tlog:       {out / 'fleet.tlog'} ({result.metrics['tlog_frames']} frames)")
     return 0

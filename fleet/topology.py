@@ -3,6 +3,7 @@ docker-compose runs are both read from :func:`fleet_processes`."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,18 +21,27 @@ class FleetProcess:
 
 
 def fleet_processes(scenario_path: Path | str, scenario: Scenario, options: RunOptions, duration_s: float,
-                    endpoint: str, realtime: bool = False, speed: float = 1.0) -> list[FleetProcess]:
-    """Physics, one process per vehicle, and the GCS mission, as clients of the router at ``endpoint``."""
+                    endpoint: str, realtime: bool = False, speed: float = 1.0,
+                    client_configs: Mapping[str, str] | None = None) -> list[FleetProcess]:
+    """Physics, one process per vehicle, and the GCS mission, as clients of the router at ``endpoint``.
+
+    ``client_configs`` gives a process (by name) a Zenoh ``--config`` file: its credentials
+    under access control (fleet/credentials.py), so no secret is on a command line."""
     net = ("--fleet-id", options.fleet_id, "--mode", "client", "--connect", endpoint)
     clock = ("--realtime",) if realtime else ("--lockstep",)
     path = str(scenario_path)
+
+    def config(name: str) -> tuple[str, ...]:
+        return ("--config", client_configs[name]) if client_configs is not None else ()
+
     processes = [FleetProcess("physics", "physics", ("sim", path, "--duration", repr(duration_s), "--seed",
-                                                     str(options.seed), "--speed", repr(speed), *clock, *net))]
+                                                     str(options.seed), "--speed", repr(speed), *clock, *net,
+                                                     *config("physics")))]
     for v in scenario.vehicles:
         argv = ("vehicles", path, "--vehicle", v.name, "--gains", options.gains, "--controller", options.controller,
-                "--speed", repr(speed), *clock, *net)
+                "--speed", repr(speed), *clock, *net, *config(v.name))
         if not options.quantization:
             argv += ("--no-quantization",)
         processes.append(FleetProcess(v.name, v.kind, argv))
-    processes.append(FleetProcess("gcs", "gcs", ("gcs", "mission", "start", path, *net)))
+    processes.append(FleetProcess("gcs", "gcs", ("gcs", "mission", "start", path, *net, *config("gcs"))))
     return processes

@@ -32,6 +32,7 @@ from comms.mavlink_codec import frame_header
 from comms.wire import RECORDER_SYSID, FleetWire, split_frames
 from comms.zenoh_bus import ZenohBus
 from fleet.build import RunOptions, leader_trajectory
+from fleet.credentials import run_folder_access_control
 from fleet.errors import FleetError
 from fleet.run import RunResult, run_metrics, scenario_constants
 from fleet.scenario import load_scenario
@@ -103,15 +104,20 @@ def free_port() -> int:
 
 def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float | None = None,
                     out_dir: Path | None = None, realtime: bool = False, speed: float = 1.0,
-                    timeout_s: float = 600.0, endpoint: str | None = None) -> RunResult:
+                    timeout_s: float = 600.0, endpoint: str | None = None,
+                    access_control: bool = False) -> RunResult:
     """Run the scenario as a fleet of processes; return the same result as ``run_in_memory``.
 
     The router listens on ``endpoint`` (default: a free loopback port), where
-    ``gcs`` and other tools can connect while the fleet runs."""
+    ``gcs`` and other tools can connect while the fleet runs. With
+    ``access_control`` it admits only the users of fresh credentials written to
+    ``out_dir/access-control`` and lets each put and subscribe only where its
+    role may (fleet/access_control.py); each child gets its own client file."""
     scenario = load_scenario(scenario_path)
     duration_s = scenario.time.duration_s if duration_s is None else duration_s
     endpoint = endpoint or f"tcp/127.0.0.1:{free_port()}"
-    config = zenoh.Config()
+    acl = run_folder_access_control(scenario, options.fleet_id, out_dir, endpoint) if access_control else None
+    config = zenoh.Config.from_file(str(acl.router_config)) if acl is not None else zenoh.Config()
     config.insert_json5("mode", '"router"')
     config.insert_json5("listen/endpoints", json.dumps([endpoint]))
     config.insert_json5("scouting/multicast/enabled", "false")
@@ -125,7 +131,8 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
     tlog = TlogWriter(out_dir / "fleet.tlog") if out_dir is not None else None
     frames = FrameLog(tlog)
     children = [Child(p.name, [sys.executable, "-m", *p.argv])
-                for p in fleet_processes(scenario_path, scenario, options, duration_s, endpoint, realtime, speed)]
+                for p in fleet_processes(scenario_path, scenario, options, duration_s, endpoint, realtime, speed,
+                                         {u: str(f) for u, f in acl.clients.items()} if acl is not None else None)]
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:

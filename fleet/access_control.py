@@ -1,0 +1,180 @@
+"""Who may publish and subscribe to what on the fleet network: the router's Zenoh access control.
+
+One Zenoh user per role, named after the process that plays it:
+
+    physics      sysid 250  puts every vehicle's state; reads actuators and heartbeats
+    <vehicle>    its sysid  puts its own actuator, position, telemetry, heartbeat, command_ack,
+                            mission_reply and fence report; reads its own state, command and mission,
+                            every position broadcast, the leader and the fleet's fence
+    gcs          sysid 255  (`gcs mission start`) puts the leader, the fleet's fence, every vehicle's
+                            mission and its heartbeat; reads states and mission replies
+    gcs-cli      sysid 253  (`gcs arm|disarm|hold|resume|obstacle`) puts every vehicle's command and
+                            mission and its heartbeat; reads command acks and mission replies
+    gcs-status   sysid 252  (`gcs status`) puts its heartbeat; reads heartbeats and position broadcasts
+    recorder     sysid 254  puts nothing; reads everything of the fleet
+
+The router denies by default and allows, per role:
+
+- ``put`` in (ingress) on the concrete keys the role publishes, and nothing else;
+- ``declare_subscriber`` in on the key expressions the role subscribes with, and ``put`` out
+  (egress) on the same expressions: what the router may deliver to it;
+- ``declare_subscriber`` out on ``fleet/<id>/**`` for every role that publishes. A declared
+  publisher of a client session sends only while its session knows a matching subscriber
+  (measured with zenoh 1.10: without this rule a publisher that waited for the router's
+  answer sent nothing), and zenoh allows a declaration only if its key expression is
+  included in the rule's, so ``fleet/<id>/**`` (the launcher's own subscription) needs
+  ``fleet/<id>/**``. Who subscribes to what is not a secret here.
+
+Nothing else passes: no ``delete``, no queries, no liveliness. The subscription key
+expressions must be the very ones the processes declare (a rule on ``fleet/F/1/position``
+does not allow a subscription to ``fleet/F/*/position``); tests/test_access_control.py
+checks them against the nodes' own lists.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass
+from typing import Any
+
+from comms import keys
+from comms.wire import GCS_SYSID, PHYSICS_SYSID, RECORDER_SYSID
+from fleet.errors import FleetError
+from fleet.scenario import Scenario
+from gcs.commands import GCS_CLI_SYSID
+from gcs.status import GCS_STATUS_SYSID
+
+PHYSICS = "physics"
+GCS = "gcs"
+GCS_CLI = "gcs-cli"
+GCS_STATUS = "gcs-status"
+RECORDER = "recorder"
+FIXED_ROLES = (PHYSICS, GCS, GCS_CLI, GCS_STATUS, RECORDER)
+
+VEHICLE_PUTS = (keys.ACTUATOR, keys.POSITION, keys.TELEMETRY, keys.HEARTBEAT, keys.COMMAND_ACK,
+                keys.MISSION_REPLY, keys.FENCE)
+LEARN_RULE = "learn-subscriptions"
+
+# A user name goes into the `user:password` dictionary and names a file: no ':' and no path separator.
+_USER_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+
+
+@dataclass(frozen=True, slots=True)
+class Role:
+    """One Zenoh user: the keys it may put and the key expressions it may subscribe to."""
+
+    user: str
+    sysid: int
+    publishes: tuple[str, ...]
+    subscribes: tuple[str, ...]
+
+
+def fleet_roles(scenario: Scenario, fleet_id: str) -> list[Role]:
+    """Every role of the scenario's fleet (see the module docstring), fixed roles first."""
+    sysids = [v.sysid for v in scenario.vehicles]
+
+    def own(sysid: int, *streams: str) -> tuple[str, ...]:
+        return tuple(keys.vehicle_key(fleet_id, sysid, s) for s in streams)
+
+    def each(stream: str) -> tuple[str, ...]:
+        return tuple(keys.vehicle_key(fleet_id, s, stream) for s in sysids)
+
+    def every(*streams: str) -> tuple[str, ...]:
+        return tuple(keys.every_vehicle(fleet_id, s) for s in streams)
+
+    leader, fence = keys.fleet_key(fleet_id, keys.LEADER), keys.fleet_key(fleet_id, keys.FENCE)
+    roles = [
+        Role(PHYSICS, PHYSICS_SYSID, (*each(keys.STATE), *own(PHYSICS_SYSID, keys.HEARTBEAT)),
+             every(keys.ACTUATOR, keys.HEARTBEAT)),
+        Role(GCS, GCS_SYSID, (leader, fence, *each(keys.MISSION), *own(GCS_SYSID, keys.HEARTBEAT)),
+             every(keys.STATE, keys.MISSION_REPLY)),
+        Role(GCS_CLI, GCS_CLI_SYSID, (*each(keys.COMMAND), *each(keys.MISSION), *own(GCS_CLI_SYSID, keys.HEARTBEAT)),
+             every(keys.COMMAND_ACK, keys.MISSION_REPLY)),
+        Role(GCS_STATUS, GCS_STATUS_SYSID, own(GCS_STATUS_SYSID, keys.HEARTBEAT), every(keys.HEARTBEAT, keys.POSITION)),
+        Role(RECORDER, RECORDER_SYSID, (), (f"fleet/{fleet_id}/**",)),
+    ]
+    for v in scenario.vehicles:
+        roles.append(Role(v.name, v.sysid, own(v.sysid, *VEHICLE_PUTS),
+                          (*own(v.sysid, keys.STATE), *every(keys.POSITION), leader, fence,
+                           *own(v.sysid, keys.COMMAND, keys.MISSION))))
+    _check_users([r.user for r in roles])
+    return roles
+
+
+def access_control_section(roles: list[Role], fleet_id: str) -> dict[str, Any]:
+    """The router's ``access_control`` table: default deny, one policy per role."""
+    rules: list[dict[str, Any]] = [_rule(LEARN_RULE, "declare_subscriber", "egress", (f"fleet/{fleet_id}/**",))]
+    subjects, policies = [], []
+    for role in roles:
+        mine = []
+        if role.publishes:
+            mine.append(_add(rules, _rule(f"{role.user}/put", "put", "ingress", role.publishes)))
+        if role.subscribes:
+            mine.append(_add(rules, _rule(f"{role.user}/subscribe", "declare_subscriber", "ingress", role.subscribes)))
+            mine.append(_add(rules, _rule(f"{role.user}/receive", "put", "egress", role.subscribes)))
+        if role.publishes:
+            mine.append(LEARN_RULE)
+        subjects.append({"id": role.user, "usernames": [role.user]})
+        policies.append({"id": role.user, "rules": mine, "subjects": [role.user]})
+    return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
+            "policies": policies}
+
+
+def router_config(roles: list[Role], fleet_id: str, listen: list[str], dictionary_file: str) -> dict[str, Any]:
+    """A router that admits only the dictionary's users and applies :func:`access_control_section`."""
+    return {
+        "mode": "router",
+        "listen": {"endpoints": list(listen)},
+        "scouting": {"multicast": {"enabled": False}},
+        "transport": {"auth": {"usrpwd": {"dictionary_file": dictionary_file}}},
+        "access_control": access_control_section(roles, fleet_id),
+    }
+
+
+def client_config(user: str, password: str, connect: list[str]) -> dict[str, Any]:
+    """A client of the router at ``connect``, authenticating as ``user``."""
+    return {
+        "mode": "client",
+        "connect": {"endpoints": list(connect)},
+        "scouting": {"multicast": {"enabled": False}},
+        "transport": {"auth": {"usrpwd": {"user": user, "password": password}}},
+    }
+
+
+def render_json5(document: dict[str, Any], comment: list[str]) -> str:
+    """``document`` as JSON5 under ``//`` comment lines: identifier keys bare, lists of strings on one line."""
+    return "".join(f"// {line}".rstrip() + "\n" for line in comment) + _json5(document, 0) + "\n"
+
+
+def _json5(value: Any, indent: int) -> str:
+    pad, inner = " " * indent, " " * (indent + 2)
+    if isinstance(value, dict):
+        items = [f"{inner}{_key(k)}: {_json5(v, indent + 2)}," for k, v in value.items()]
+        return "{\n" + "\n".join(items) + f"\n{pad}}}" if items else "{}"
+    if isinstance(value, list) and any(isinstance(v, (dict, list)) for v in value):
+        return "[\n" + "\n".join(f"{inner}{_json5(v, indent + 2)}," for v in value) + f"\n{pad}]"
+    return json.dumps(value)
+
+
+def _key(key: str) -> str:
+    return key if re.match(r"^[A-Za-z_][A-Za-z0-9_]*$", key) else json.dumps(key)
+
+
+def _rule(rule_id: str, message: str, flow: str, key_exprs: tuple[str, ...]) -> dict[str, Any]:
+    return {"id": rule_id, "messages": [message], "flows": [flow], "permission": "allow",
+            "key_exprs": list(key_exprs)}
+
+
+def _add(rules: list[dict[str, Any]], rule: dict[str, Any]) -> str:
+    rules.append(rule)
+    return rule["id"]
+
+
+def _check_users(users: list[str]) -> None:
+    for user in users:
+        if not _USER_RE.match(user):
+            raise FleetError(f"vehicle name {user!r} cannot be a Zenoh user name: use letters, digits, '_', '.', '-'")
+    clash = sorted({u for u in users if users.count(u) > 1})
+    if clash:
+        raise FleetError(f"vehicle name {', '.join(clash)} is also the name of a role ({', '.join(FIXED_ROLES)})")
