@@ -7,6 +7,11 @@
 # 80.0 s, gains default, controller proposed, quantization on, seed 0, lockstep clock.
 # Docker networks carry no UDP multicast: multicast scouting is off and every client connects
 # to tcp/zenoh-router:7447 explicitly (the router also listens on 127.0.0.1:7447 of the host).
+# Access control (docker/zenoh-router-acl.json5, docs/security.md): the router admits only the
+# fleet's users and lets each put and subscribe only on its own keys; each service reads its password
+# from its compose secret. Write them first (into secrets/, which git ignores):
+#
+#     fleet access-control scenarios/case1.toml --compose --out secrets
 # Not a service yet: the launcher's recorder (run folder and fleet.tlog); use `fleet up` to record.
 #
 #     docker compose up --build --exit-code-from physics   # stops every service when the physics ends
@@ -23,9 +28,11 @@ services:
       - "fleet.compose"
       - "--router"
       - "--config"
-      - "/fleet/zenoh-router.json5"
+      - "/fleet/zenoh-router-acl.json5"
     volumes:
-      - "./docker/zenoh-router.json5:/fleet/zenoh-router.json5:ro"
+      - "./docker/zenoh-router-acl.json5:/fleet/zenoh-router-acl.json5:ro"
+    secrets:
+      - "credentials.txt"
     ports:
       - "127.0.0.1:7447:7447"
     healthcheck:
@@ -60,11 +67,15 @@ services:
       - "client"
       - "--connect"
       - "tcp/zenoh-router:7447"
+      - "--config"
+      - "/run/secrets/physics.json5"
     depends_on:
       zenoh-router:
         condition: "service_healthy"
     volumes:
       - "./scenarios/case1.toml:/fleet/scenario.toml:ro"
+    secrets:
+      - "physics.json5"
     stop_signal: "SIGINT"
   uav:
     image: "uavusv-fleet:local"
@@ -91,11 +102,15 @@ services:
       - "client"
       - "--connect"
       - "tcp/zenoh-router:7447"
+      - "--config"
+      - "/run/secrets/uav.json5"
     depends_on:
       zenoh-router:
         condition: "service_healthy"
     volumes:
       - "./scenarios/case1.toml:/fleet/scenario.toml:ro"
+    secrets:
+      - "uav.json5"
     stop_signal: "SIGINT"
   usv1:
     image: "uavusv-fleet:local"
@@ -122,11 +137,15 @@ services:
       - "client"
       - "--connect"
       - "tcp/zenoh-router:7447"
+      - "--config"
+      - "/run/secrets/usv1.json5"
     depends_on:
       zenoh-router:
         condition: "service_healthy"
     volumes:
       - "./scenarios/case1.toml:/fleet/scenario.toml:ro"
+    secrets:
+      - "usv1.json5"
     stop_signal: "SIGINT"
   usv2:
     image: "uavusv-fleet:local"
@@ -153,11 +172,15 @@ services:
       - "client"
       - "--connect"
       - "tcp/zenoh-router:7447"
+      - "--config"
+      - "/run/secrets/usv2.json5"
     depends_on:
       zenoh-router:
         condition: "service_healthy"
     volumes:
       - "./scenarios/case1.toml:/fleet/scenario.toml:ro"
+    secrets:
+      - "usv2.json5"
     stop_signal: "SIGINT"
   usv3:
     image: "uavusv-fleet:local"
@@ -184,11 +207,15 @@ services:
       - "client"
       - "--connect"
       - "tcp/zenoh-router:7447"
+      - "--config"
+      - "/run/secrets/usv3.json5"
     depends_on:
       zenoh-router:
         condition: "service_healthy"
     volumes:
       - "./scenarios/case1.toml:/fleet/scenario.toml:ro"
+    secrets:
+      - "usv3.json5"
     stop_signal: "SIGINT"
   usv4:
     image: "uavusv-fleet:local"
@@ -215,11 +242,15 @@ services:
       - "client"
       - "--connect"
       - "tcp/zenoh-router:7447"
+      - "--config"
+      - "/run/secrets/usv4.json5"
     depends_on:
       zenoh-router:
         condition: "service_healthy"
     volumes:
       - "./scenarios/case1.toml:/fleet/scenario.toml:ro"
+    secrets:
+      - "usv4.json5"
     stop_signal: "SIGINT"
   gcs:
     image: "uavusv-fleet:local"
@@ -239,9 +270,30 @@ services:
       - "client"
       - "--connect"
       - "tcp/zenoh-router:7447"
+      - "--config"
+      - "/run/secrets/gcs.json5"
     depends_on:
       zenoh-router:
         condition: "service_healthy"
     volumes:
       - "./scenarios/case1.toml:/fleet/scenario.toml:ro"
+    secrets:
+      - "gcs.json5"
     stop_signal: "SIGINT"
+secrets:
+  credentials.txt:
+    file: "./secrets/credentials.txt"
+  physics.json5:
+    file: "./secrets/physics.json5"
+  uav.json5:
+    file: "./secrets/uav.json5"
+  usv1.json5:
+    file: "./secrets/usv1.json5"
+  usv2.json5:
+    file: "./secrets/usv2.json5"
+  usv3.json5:
+    file: "./secrets/usv3.json5"
+  usv4.json5:
+    file: "./secrets/usv4.json5"
+  gcs.json5:
+    file: "./secrets/gcs.json5"

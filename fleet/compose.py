@@ -6,7 +6,10 @@
 Every fleet process of ``fleet up`` becomes one service, named after it, with
 the launcher's own ``python -m`` argv as its command, a client of the
 ``zenoh-router`` service at ``tcp/zenoh-router:7447`` (Docker networks carry
-no UDP multicast, so every endpoint is explicit). ``tests/test_compose.py``
+no UDP multicast, so every endpoint is explicit). The router runs with access
+control (``docker/zenoh-router-acl.json5``); each service gets its own client
+file, with its password, as a compose secret from ``secrets/`` (written by
+``fleet access-control scenarios/case1.toml --compose --out secrets``). ``tests/test_compose.py``
 fails when the committed ``docker-compose.yml`` differs from what this module
 renders, so a change to the topology must be regenerated.
 """
@@ -24,6 +27,7 @@ from typing import Any
 
 from comms.network import NetworkConfigError, NetworkOpenError, add_network_arguments, open_session, zenoh_config
 from fleet.build import RunOptions
+from fleet.credentials import DICTIONARY_FILE, SECRETS_IN_CONTAINER, client_file_name
 from fleet.errors import FleetError
 from fleet.scenario import GAIN_SET_NAMES, Scenario, load_scenario
 from fleet.topology import fleet_processes
@@ -33,8 +37,10 @@ ROUTER_SERVICE = "zenoh-router"
 ROUTER_PORT = 7447
 ROUTER_ENDPOINT = f"tcp/{ROUTER_SERVICE}:{ROUTER_PORT}"
 ROUTER_LISTEN = f"tcp/0.0.0.0:{ROUTER_PORT}"
-ROUTER_CONFIG_ON_HOST = "./docker/zenoh-router.json5"
-ROUTER_CONFIG_IN_CONTAINER = "/fleet/zenoh-router.json5"
+ROUTER_CONFIG_ON_HOST = "./docker/zenoh-router-acl.json5"
+ROUTER_CONFIG_IN_CONTAINER = "/fleet/zenoh-router-acl.json5"
+SECRETS_ON_HOST = "./secrets"
+SECRETS_COMMAND = "fleet access-control scenarios/case1.toml --compose --out secrets"
 SCENARIO_IN_CONTAINER = "/fleet/scenario.toml"
 IMAGE = "uavusv-fleet:local"
 COMPOSE_FLEET_ID = "compose"
@@ -54,19 +60,26 @@ def compose_document(scenario_path_in_container: str, scenario: Scenario, option
         **common,
         "command": ["python", "-m", "fleet.compose", "--router", "--config", ROUTER_CONFIG_IN_CONTAINER],
         "volumes": [f"{ROUTER_CONFIG_ON_HOST}:{ROUTER_CONFIG_IN_CONTAINER}:ro"],
+        "secrets": [DICTIONARY_FILE],
         "ports": [f"127.0.0.1:{ROUTER_PORT}:{ROUTER_PORT}"],
         "healthcheck": {"test": ["CMD", "python", "-c", _HEALTHCHECK], "interval": "1s", "timeout": "2s",
                         "retries": 30},
     }}
-    for p in fleet_processes(scenario_path_in_container, scenario, options, duration_s, router_endpoint):
+    processes = fleet_processes(scenario_path_in_container, scenario, options, duration_s, router_endpoint)
+    credentials = {p.name: f"{SECRETS_IN_CONTAINER}/{client_file_name(p.name)}" for p in processes}
+    for p in fleet_processes(scenario_path_in_container, scenario, options, duration_s, router_endpoint,
+                             client_configs=credentials):
         services[p.name] = {
             **common,
             "command": ["python", "-m", *p.argv],
             "depends_on": {ROUTER_SERVICE: {"condition": "service_healthy"}},
             "volumes": [f"{host}:{scenario_path_in_container}:ro"],
+            "secrets": [client_file_name(p.name)],
             "stop_signal": "SIGINT",
         }
-    return {"name": f"uavusv-fleet-{scenario.name}", "services": services}
+    names = [DICTIONARY_FILE, *(client_file_name(p.name) for p in processes)]
+    return {"name": f"uavusv-fleet-{scenario.name}", "services": services,
+            "secrets": {name: {"file": f"{SECRETS_ON_HOST}/{name}"} for name in names}}
 
 
 def render_compose(scenario_path_in_container: str, scenario: Scenario, options: RunOptions, duration_s: float,
@@ -88,6 +101,11 @@ def render_compose(scenario_path_in_container: str, scenario: Scenario, options:
         f"{'on' if options.quantization else 'off'}, seed {options.seed}, lockstep clock.",
         "# Docker networks carry no UDP multicast: multicast scouting is off and every client connects",
         f"# to {ROUTER_ENDPOINT} explicitly (the router also listens on 127.0.0.1:{ROUTER_PORT} of the host).",
+        f"# Access control ({ROUTER_CONFIG_ON_HOST.removeprefix('./')}, docs/security.md): the router admits only the",
+        "# fleet's users and lets each put and subscribe only on its own keys; each service reads its password",
+        f"# from its compose secret. Write them first (into {SECRETS_ON_HOST.removeprefix('./')}/, which git ignores):",
+        "#",
+        f"#     {SECRETS_COMMAND}",
         "# Not a service yet: the launcher's recorder (run folder and fleet.tlog); use `fleet up` to record.",
         "#",
         "#     docker compose up --build --exit-code-from physics   # stops every service when the physics ends",

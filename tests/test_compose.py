@@ -24,7 +24,9 @@ import pytest
 import zenoh
 
 from comms.network import add_network_arguments, open_session, zenoh_config
+from fleet import cli as fleet_cli
 from fleet import compose
+from fleet.credentials import SECRETS_IN_CONTAINER
 from fleet.build import RunOptions
 from fleet.scenario import Scenario, load_scenario
 from fleet.topology import fleet_processes
@@ -100,14 +102,16 @@ def strip_network(argv: list[str] | tuple[str, ...]) -> list[str]:
     return out
 
 
-def network_config(argv: list[str], volumes: list[str]) -> zenoh.Config:
-    """The Zenoh configuration a service's command builds, with its --config file read from the host."""
+def network_config(service: dict[str, Any], secrets: dict[str, Path]) -> zenoh.Config:
+    """The Zenoh configuration a service's command builds, with its --config file read from the host:
+    a volume's source, or a compose secret (mounted at /run/secrets/<name>) from ``secrets``."""
     parser = argparse.ArgumentParser()
     add_network_arguments(parser)
-    args, _ = parser.parse_known_args(argv)
+    args, _ = parser.parse_known_args(service["command"])
     if args.config is not None:
-        mounts = {v.split(":")[1]: v.split(":")[0] for v in volumes}
-        args.config = str(REPO_ROOT / mounts[args.config])
+        mounts = {v.split(":")[1]: REPO_ROOT / v.split(":")[0] for v in service["volumes"]}
+        mounts.update({f"{SECRETS_IN_CONTAINER}/{name}": secrets[name] for name in service.get("secrets", [])})
+        args.config = str(mounts[args.config])
     return zenoh_config(args)
 
 
@@ -162,10 +166,18 @@ def test_commands_equal_the_launchers_argv(document: dict[str, Any], scenario: S
         assert strip_network(in_container[2:]) == strip_network(launched), process.name
 
 
-def test_clients_connect_to_the_router_explicitly(document: dict[str, Any]) -> None:
+@pytest.fixture(scope="module")
+def compose_secrets(tmp_path_factory: pytest.TempPathFactory, document: dict[str, Any]) -> dict[str, Path]:
+    """What `fleet access-control ... --compose --out secrets` writes, by compose secret name."""
+    folder = tmp_path_factory.mktemp("secrets")
+    assert fleet_cli.main(["access-control", str(REPO_ROOT / SCENARIO_ON_HOST), "--compose", "--out", str(folder)]) == 0
+    return {name: folder / Path(entry["file"]).name for name, entry in document["secrets"].items()}
+
+
+def test_clients_connect_to_the_router_explicitly(document: dict[str, Any], compose_secrets: dict[str, Path]) -> None:
     services = document["services"]
     router = services[compose.ROUTER_SERVICE]
-    router_config = network_config(router["command"], router["volumes"])
+    router_config = network_config(router, compose_secrets)
     assert get(router_config, "mode") == "router"
     listen_ports = {e.rsplit(":", 1)[1] for e in get(router_config, "listen/endpoints")}
     assert get(router_config, "scouting/multicast/enabled") is False
@@ -174,8 +186,9 @@ def test_clients_connect_to_the_router_explicitly(document: dict[str, Any]) -> N
         assert service["restart"] == "no" and service["init"] is True
         if name == compose.ROUTER_SERVICE:
             continue
-        config = network_config(service["command"], service["volumes"])
+        config = network_config(service, compose_secrets)
         assert get(config, "mode") == "client", name
+        assert get(config, "transport/auth/usrpwd/user") == name, name  # its own credentials, from its secret
         [endpoint] = get(config, "connect/endpoints")
         proto, host_port = endpoint.split("/", 1)
         host, port = host_port.rsplit(":", 1)
@@ -185,6 +198,23 @@ def test_clients_connect_to_the_router_explicitly(document: dict[str, Any]) -> N
         assert service["stop_signal"] == "SIGINT", name
         assert all(v.endswith(":ro") for v in service["volumes"]), name
     assert not any("--multicast-scouting" in s["command"] for s in services.values())
+
+
+def test_each_service_reads_only_its_own_secret(document: dict[str, Any], compose_secrets: dict[str, Path]) -> None:
+    """The router gets the password dictionary, every other service its own client file, all from ./secrets/."""
+    services = document["services"]
+    assert services[compose.ROUTER_SERVICE]["secrets"] == ["credentials.txt"]
+    for name, service in services.items():
+        if name != compose.ROUTER_SERVICE:
+            assert service["secrets"] == [f"{name}.json5"], name
+    assert set(document["secrets"]) == {s for service in services.values() for s in service["secrets"]}
+    assert all(entry == {"file": f"./secrets/{name}"} for name, entry in document["secrets"].items())
+    router = network_config(services[compose.ROUTER_SERVICE], compose_secrets)
+    assert get(router, "transport/auth/usrpwd/dictionary_file") == f"{SECRETS_IN_CONTAINER}/credentials.txt"
+    assert get(router, "access_control/enabled") is True
+    assert get(router, "access_control/default_permission") == "deny"
+    users = {line.split(":", 1)[0] for line in compose_secrets["credentials.txt"].read_text().splitlines()}
+    assert set(services) - {compose.ROUTER_SERVICE} <= users
 
 
 # -- (3) the router entry point -------------------------------------------------
