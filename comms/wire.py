@@ -49,6 +49,13 @@ class HeartbeatMsg(NamedTuple):
 
 STATE_TYPES = {"usv": UsvStateMsg, "uav": UavStateMsg}
 
+# Streams whose key names the sender: a frame on fleet/<id>/<sysid>/<stream> must carry MAVLink
+# source system <sysid>. The router's access control lets a role put only on its own keys; this
+# makes the key, and so the access control, also settle who a message is from.
+SENDER_KEYED_STREAMS = frozenset({keys.ACTUATOR, keys.POSITION, keys.TELEMETRY, keys.HEARTBEAT, keys.COMMAND_ACK,
+                                  keys.MISSION_REPLY, keys.FENCE})
+_SOURCE_SYSTEM_OFFSET = 5  # MAVLink 2: magic, len, incompat flags, compat flags, seq, sysid
+
 
 class FleetWire:
     """Encode and decode for one process (its MAVLink source system)."""
@@ -86,6 +93,8 @@ class FleetWire:
             _, sender, stream = keys.parse_key(key)
         except ValueError as exc:
             raise CodecError(str(exc)) from None
+        if stream in SENDER_KEYED_STREAMS and sender.isdigit():
+            _check_sender(payload, int(sender), key)
         if stream == keys.FENCE:
             return self._decode_fence(payload)
         if stream in (keys.MISSION, keys.MISSION_REPLY):
@@ -135,6 +144,16 @@ class FleetWire:
         if not messages or messages[0].get_type() != "MISSION_COUNT" or messages[0].count != len(messages) - 1:
             raise CodecError("fence payload is not a MISSION_COUNT followed by its items")
         return ObstacleSet(0.0, centres_from_fence_items(messages[1:]))
+
+
+def _check_sender(payload: bytes, sysid: int, key: str) -> None:
+    """CodecError unless every frame of ``payload`` has source system ``sysid`` (frames are checked by the decode)."""
+    offset = 0
+    while offset + _SOURCE_SYSTEM_OFFSET < len(payload):
+        source = payload[offset + _SOURCE_SYSTEM_OFFSET]
+        if source != sysid:
+            raise CodecError(f"{key}: a frame from sysid {source} on the key of sysid {sysid}")
+        offset += _HEADER_AND_CRC + payload[offset + 1] + (_SIGNATURE if payload[offset + 2] & _SIGNED_FLAG else 0)
 
 
 def split_frames(payload: bytes) -> list[bytes]:

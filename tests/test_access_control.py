@@ -31,6 +31,7 @@ import pytest
 import zenoh
 
 from comms import keys
+from comms.messages import ActuatorCommand, ObstacleSet, PositionBroadcast
 from comms.network import NetworkOpenError, open_session, zenoh_config
 from comms.wire import FleetWire, HeartbeatMsg
 from comms.zenoh_bus import ZenohBus
@@ -231,6 +232,44 @@ def test_every_role_reaches_the_recorder_on_its_own_keys(network: Network, scena
     }
     for user, key in legit.items():
         assert put_until_heard(network.session(user), key, f"{user} legit".encode(), recorder), user
+
+
+def test_a_frame_forged_with_another_sysid_on_the_rogues_own_key_is_dropped(guarded: Network,
+                                                                          scenario: Scenario) -> None:
+    """usv1 may put on its own actuator key, so it puts there an actuator command whose MAVLink source
+    system is usv2's: the router relays it (its own key) and the physics' decode drops it, since a
+    sender-keyed stream must come from the key's sysid; usv1's genuine command after it is kept."""
+    kinds = {v.sysid: v.kind for v in scenario.vehicles}
+    rogue_id, victim_id = sysid(scenario, ROGUE), sysid(scenario, VICTIM)
+    physics_wire = FleetWire(250, kinds)
+    with ZenohBus(guarded.session(PHYSICS), physics_wire.encode, physics_wire.decode) as physics, \
+            ZenohBus(guarded.session(ROGUE), FleetWire(victim_id, kinds).encode, lambda raw, _key: raw) as forger, \
+            ZenohBus(guarded.session(ROGUE), FleetWire(rogue_id, kinds).encode, lambda raw, _key: raw) as rogue:
+        commands = physics.subscribe(keys.every_vehicle(FLEET, keys.ACTUATOR))
+        own_key = keys.vehicle_key(FLEET, rogue_id, keys.ACTUATOR)
+        assert forger.wait_for_subscribers(own_key, WAIT_S) and rogue.wait_for_subscribers(own_key, WAIT_S)
+        forger.publish(own_key, ActuatorCommand(victim_id, 1.0, (150.0, 0.0)))
+        rogue.publish(own_key, ActuatorCommand(rogue_id, 1.0, (10.0, 0.0)))
+        assert commands.wait(lambda pending: any(m.sysid == rogue_id for m in pending), WAIT_S)
+        assert commands.drain() == [ActuatorCommand(rogue_id, 1.0, (10.0, 0.0))]
+        assert physics.counters()[own_key]["decode_errors"] == 1
+
+
+def test_the_key_binds_the_sender_of_every_sender_keyed_stream(scenario: Scenario) -> None:
+    kinds = {v.sysid: v.kind for v in scenario.vehicles}
+    rogue_id, victim_id = sysid(scenario, ROGUE), sysid(scenario, VICTIM)
+    receiver, forger, genuine = FleetWire(250, kinds), FleetWire(victim_id, kinds), FleetWire(rogue_id, kinds)
+    messages = {keys.ACTUATOR: ActuatorCommand(victim_id, 1.0, (1.0, 2.0)),
+                keys.POSITION: PositionBroadcast(victim_id, 1.0, 1.0, 2.0, 0.0, 0.5, 0.5),
+                keys.HEARTBEAT: HeartbeatMsg(victim_id, 11, 4, 0),
+                keys.FENCE: ObstacleSet(0.0, ((1.0, 2.0), (3.0, 4.0)))}
+    for stream, message in messages.items():
+        key = keys.vehicle_key(FLEET, rogue_id, stream)
+        with pytest.raises(ValueError, match=f"from sysid {victim_id}"):
+            receiver.decode(forger.encode(message), key)
+        honest = message._replace(sysid=rogue_id) if hasattr(message, "sysid") else message
+        assert receiver.decode(genuine.encode(honest), key) is not None, stream
+    assert receiver.decode(forger.encode(messages[keys.FENCE]), keys.fleet_key(FLEET, keys.FENCE)) is not None
 
 
 # -- (2) subscriptions ----------------------------------------------------------------
