@@ -52,8 +52,8 @@ STATE_TYPES = {"usv": UsvStateMsg, "uav": UavStateMsg}
 # Streams whose key names the sender: a frame on fleet/<id>/<sysid>/<stream> must carry MAVLink
 # source system <sysid>. The router's access control lets a role put only on its own keys; this
 # makes the key, and so the access control, also settle who a message is from.
-SENDER_KEYED_STREAMS = frozenset({keys.ACTUATOR, keys.POSITION, keys.TELEMETRY, keys.HEARTBEAT, keys.COMMAND_ACK,
-                                  keys.MISSION_REPLY, keys.FENCE})
+SENDER_KEYED = frozenset({keys.ACTUATOR, keys.POSITION, keys.TELEMETRY, keys.HEARTBEAT, keys.COMMAND_ACK,
+                          keys.MISSION_REPLY, keys.FENCE})
 _SOURCE_SYSTEM_OFFSET = 5  # MAVLink 2: magic, len, incompat flags, compat flags, seq, sysid
 
 
@@ -93,7 +93,7 @@ class FleetWire:
             _, sender, stream = keys.parse_key(key)
         except ValueError as exc:
             raise CodecError(str(exc)) from None
-        if stream in SENDER_KEYED_STREAMS and sender.isdigit():
+        if stream in SENDER_KEYED and sender.isdigit():
             _check_sender(payload, int(sender), key)
         if stream == keys.FENCE:
             return self._decode_fence(payload)

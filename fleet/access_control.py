@@ -25,7 +25,10 @@ The router denies by default and allows, per role:
   included in the rule's, so ``fleet/<id>/**`` (the launcher's own subscription) needs
   ``fleet/<id>/**``. Who subscribes to what is not a secret here.
 
-Nothing else passes: no ``delete``, no queries, no liveliness. The subscription key
+Nothing else passes: no ``delete``, no queries, no liveliness. A key names its sender for the
+streams a role puts on its own keys, and ``comms.wire.FleetWire.decode`` drops a frame there whose
+MAVLink source system is not the key's, so a role cannot pass for another inside its own keys
+either. The subscription key
 expressions must be the very ones the processes declare (a rule on ``fleet/F/1/position``
 does not allow a subscription to ``fleet/F/*/position``); tests/test_access_control.py
 checks them against the nodes' own lists.
