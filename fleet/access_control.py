@@ -4,13 +4,14 @@ One Zenoh user per role, named after the process that plays it:
 
     physics      sysid 250  puts every vehicle's state; reads actuators and heartbeats
     <vehicle>    its sysid  puts its own actuator, position, telemetry, heartbeat, command_ack,
-                            mission_reply and fence report; reads its own state, command and mission,
+                            mission_reply, fence report and radio status; reads its own state, command and mission,
                             every position broadcast, the leader and the fleet's fence
     gcs          sysid 255  (`gcs mission start`) puts the leader, the fleet's fence, every vehicle's
                             mission and its heartbeat; reads states and mission replies
     gcs-cli      sysid 253  (`gcs arm|disarm|hold|resume|obstacle`) puts every vehicle's command and
                             mission and its heartbeat; reads command acks and mission replies
-    gcs-status   sysid 252  (`gcs status`) puts its heartbeat; reads heartbeats and position broadcasts
+    gcs-status   sysid 252  (`gcs status`) puts its heartbeat; reads heartbeats, position broadcasts
+                            and radio status
     recorder     sysid 254  puts nothing; reads everything of the fleet
 
 The router denies by default and allows, per role:
@@ -56,7 +57,7 @@ RECORDER = "recorder"
 FIXED_ROLES = (PHYSICS, GCS, GCS_CLI, GCS_STATUS, RECORDER)
 
 VEHICLE_PUTS = (keys.ACTUATOR, keys.POSITION, keys.TELEMETRY, keys.HEARTBEAT, keys.COMMAND_ACK,
-                keys.MISSION_REPLY, keys.FENCE)
+                keys.MISSION_REPLY, keys.FENCE, keys.RADIO)
 LEARN_RULE = "learn-subscriptions"
 
 # A user name goes into the `user:password` dictionary and names a file: no ':' and no path separator.
@@ -94,7 +95,8 @@ def fleet_roles(scenario: Scenario, fleet_id: str) -> list[Role]:
              every(keys.STATE, keys.MISSION_REPLY)),
         Role(GCS_CLI, GCS_CLI_SYSID, (*each(keys.COMMAND), *each(keys.MISSION), *own(GCS_CLI_SYSID, keys.HEARTBEAT)),
              every(keys.COMMAND_ACK, keys.MISSION_REPLY)),
-        Role(GCS_STATUS, GCS_STATUS_SYSID, own(GCS_STATUS_SYSID, keys.HEARTBEAT), every(keys.HEARTBEAT, keys.POSITION)),
+        Role(GCS_STATUS, GCS_STATUS_SYSID, own(GCS_STATUS_SYSID, keys.HEARTBEAT),
+             every(keys.HEARTBEAT, keys.POSITION, keys.RADIO)),
         Role(RECORDER, RECORDER_SYSID, (), (f"fleet/{fleet_id}/**",)),
     ]
     for v in scenario.vehicles:

@@ -12,10 +12,12 @@ from fleet.build import RunOptions
 from fleet.access_control import GCS_STATUS
 from fleet.credentials import RUN_FOLDER_NAME, client_file_name
 from fleet.credentials import add_command as add_access_control_command
+from fleet.link_options import add_link_arguments, link_settings, settings_scenario
 from fleet.output import prepare_folder, write_json_atomic, write_pictures, write_trajectory
 from fleet.progress import ProgressBar
 from fleet.run import RunResult, run_in_memory
 from fleet.scenario import GAIN_SET_NAMES, Scenario, load_scenario
+from fleet.stress import add_stress_command
 from vehicles.velocity_loop import CONTROLLERS
 
 
@@ -43,10 +45,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                     help="the router admits only the fleet's users (fresh passwords in OUT/access-control) and lets "
                          "each role put and subscribe only on its own keys (docs/security.md)")
     up.set_defaults(handler=cmd_up)
+    add_stress_command(sub, _add_run_options, _positive_int)
     add_access_control_command(sub)
 
 
-def _add_run_options(p: argparse.ArgumentParser) -> None:
+def _add_run_options(p: argparse.ArgumentParser, links: bool = True) -> None:
     p.add_argument("scenario", type=Path, help="scenario file (TOML), e.g. scenarios/case1.toml")
     p.add_argument("--out", type=Path, required=True, help="run folder to write")
     p.add_argument("--duration", type=_positive_float, default=None, metavar="S",
@@ -56,6 +59,18 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-quantization", action="store_true", help="send the unquantized commands to the actuators")
     p.add_argument("--seed", type=int, default=0, help="seed of the scenario's [randomization] (default: %(default)s)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures and the .rrd recording")
+    if links:
+        add_link_arguments(p)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {text!r}")
+    return value
 
 
 def _positive_float(text: str) -> float:
@@ -69,7 +84,13 @@ def _positive_float(text: str) -> float:
 
 
 def _options(args: argparse.Namespace, controller: str) -> RunOptions:
-    return RunOptions(gains=args.gains, controller=controller, quantization=not args.no_quantization, seed=args.seed)
+    return RunOptions(gains=args.gains, controller=controller, quantization=not args.no_quantization, seed=args.seed,
+                      links=link_settings(args))
+
+
+def _load(args: argparse.Namespace) -> Scenario:
+    """The scenario with the command line's link settings."""
+    return settings_scenario(load_scenario(args.scenario), link_settings(args))
 
 
 def _run(args: argparse.Namespace, scenario: Scenario, controller: str) -> RunResult:
@@ -86,7 +107,7 @@ def _write_run_folder(args: argparse.Namespace, out: Path, scenario: Scenario, r
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    scenario = load_scenario(args.scenario)
+    scenario = _load(args)
     out = prepare_folder(args.out)
     _write_run_folder(args, out, scenario, _run(args, scenario, args.controller))
     return 0
@@ -95,11 +116,11 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_up(args: argparse.Namespace) -> int:
     from fleet.up import run_distributed
 
-    scenario = load_scenario(args.scenario)
+    scenario = _load(args)
     out = prepare_folder(args.out)
     fleet_id = args.fleet_id or f"up{os.getpid()}"
     options = RunOptions(gains=args.gains, controller=args.controller, quantization=not args.no_quantization,
-                         seed=args.seed, fleet_id=fleet_id)
+                         seed=args.seed, fleet_id=fleet_id, links=link_settings(args))
     print(f"fleet {fleet_id}: starting physics, {len(scenario.vehicles)} vehicles and the GCS", file=sys.stderr)
     credentials = (f" --config {out / RUN_FOLDER_NAME / client_file_name(GCS_STATUS)}"
                    if args.access_control else "")
@@ -115,7 +136,7 @@ def cmd_up(args: argparse.Namespace) -> int:
 def cmd_compare(args: argparse.Namespace) -> int:
     from gcs.report.figures import draw_comparison_figures
 
-    scenario = load_scenario(args.scenario)
+    scenario = _load(args)
     out = prepare_folder(args.out)
     results = {}
     for controller in CONTROLLERS:
@@ -150,6 +171,10 @@ def print_summary(result: RunResult, out: Path, pictures: list[Path]) -> None:
         f"metrics:    {out / 'metrics.json'}",
         f"trajectory: {out / 'trajectory.npz'}",
     ]
+    for stream, t in (m.get("link_streams") or {}).items():
+        lines.insert(-2, f"links {stream}: {100 * t['delivered_ratio']:.1f} % delivered over {t['links']} links "
+                         f"(lost {t['lost']}, of which cut {t['cut']}, queue drops {t['queue_drops']}; "
+                         f"busiest link peak {t['bps_peak_max']:.0f} bit/s)")
     if pictures:
         lines.append(f"figures:    {out}/fig*.png ({len(pictures) - 1} PNG), recording: {out / 'recording.rrd'}")
     print("\n".join(lines), file=sys.stdout)

@@ -30,18 +30,20 @@ def fleet_processes(scenario_path: Path | str, scenario: Scenario, options: RunO
     net = ("--fleet-id", options.fleet_id, "--mode", "client", "--connect", endpoint)
     clock = ("--realtime",) if realtime else ("--lockstep",)
     path = str(scenario_path)
+    links = options.links.to_argv()
+    seed = ("--seed", str(options.seed))
 
     def config(name: str) -> tuple[str, ...]:
         return ("--config", client_configs[name]) if client_configs is not None else ()
 
-    processes = [FleetProcess("physics", "physics", ("sim", path, "--duration", repr(duration_s), "--seed",
-                                                     str(options.seed), "--speed", repr(speed), *clock, *net,
+    processes = [FleetProcess("physics", "physics", ("sim", path, "--duration", repr(duration_s), *seed,
+                                                     "--speed", repr(speed), *clock, *links, *net,
                                                      *config("physics")))]
     for v in scenario.vehicles:
         argv = ("vehicles", path, "--vehicle", v.name, "--gains", options.gains, "--controller", options.controller,
-                "--speed", repr(speed), *clock, *net, *config(v.name))
+                "--speed", repr(speed), *seed, *clock, *links, *net, *config(v.name))
         if not options.quantization:
             argv += ("--no-quantization",)
         processes.append(FleetProcess(v.name, v.kind, argv))
-    processes.append(FleetProcess("gcs", "gcs", ("gcs", "mission", "start", path, *net, *config("gcs"))))
+    processes.append(FleetProcess("gcs", "gcs", ("gcs", "mission", "start", path, *links, *net, *config("gcs"))))
     return processes

@@ -33,7 +33,7 @@ import zenoh
 from comms import keys
 from comms.messages import ActuatorCommand, ObstacleSet, PositionBroadcast
 from comms.network import NetworkOpenError, open_session, zenoh_config
-from comms.wire import FleetWire, HeartbeatMsg
+from comms.wire import SENDER_KEYED, FleetWire, HeartbeatMsg, RadioStatusMsg
 from comms.zenoh_bus import ZenohBus
 from fleet.access_control import GCS, GCS_CLI, GCS_STATUS, PHYSICS, RECORDER, fleet_roles
 from fleet.build import RunOptions, leader_trajectory
@@ -262,6 +262,7 @@ def test_the_key_binds_the_sender_of_every_sender_keyed_stream(scenario: Scenari
     messages = {keys.ACTUATOR: ActuatorCommand(victim_id, 1.0, (1.0, 2.0)),
                 keys.POSITION: PositionBroadcast(victim_id, 1.0, 1.0, 2.0, 0.0, 0.5, 0.5),
                 keys.HEARTBEAT: HeartbeatMsg(victim_id, 11, 4, 0),
+                keys.RADIO: RadioStatusMsg(victim_id, 3, 90),
                 keys.FENCE: ObstacleSet(0.0, ((1.0, 2.0), (3.0, 4.0)))}
     for stream, message in messages.items():
         key = keys.vehicle_key(FLEET, rogue_id, stream)
@@ -420,6 +421,11 @@ def test_rules_cover_what_every_node_declares(scenario: Scenario) -> None:
     recorder = Recorder([RecordedVehicle(v.name, v.kind, v.sysid, tuple(v.formation_offset_m))
                          for v in scenario.vehicles], leader_trajectory(scenario), 0.0, FLEET)
     assert all(included(roles[RECORDER].subscribes, k) for k in recorder.subscriptions())
+    streams = {value for name, value in vars(keys).items() if name.isupper() and isinstance(value, str)}
+    for stream in streams:  # a new stream needs its rules (and, if its key names the sender, SENDER_KEYED)
+        assert any(k.endswith(f"/{stream}") for r in roles.values() for k in r.publishes), f"nobody puts {stream}"
+    vehicle_streams = {k.rsplit("/", 1)[1] for k in roles[VICTIM].publishes}
+    assert vehicle_streams == SENDER_KEYED
     state_writers = [r.user for r in roles.values() if any(k.endswith("/state") for k in r.publishes)]
     leader_writers = [r.user for r in roles.values() if ground.leader_key in r.publishes]
     assert (state_writers, leader_writers) == ([PHYSICS], [GCS])
