@@ -33,7 +33,8 @@ import zenoh
 from comms import keys
 from comms.messages import ActuatorCommand, ObstacleSet, PositionBroadcast
 from comms.network import NetworkOpenError, open_session, zenoh_config
-from comms.wire import SENDER_KEYED, FleetWire, HeartbeatMsg, RadioStatusMsg
+from comms.validation import RejectedMessage
+from comms.wire import GCS_SYSID, FleetWire, HeartbeatMsg, RadioStatusMsg
 from comms.zenoh_bus import ZenohBus
 from fleet.access_control import GCS, GCS_CLI, GCS_STATUS, PHYSICS, RECORDER, fleet_roles
 from fleet.build import RunOptions, leader_trajectory
@@ -237,12 +238,13 @@ def test_every_role_reaches_the_recorder_on_its_own_keys(network: Network, scena
 def test_a_frame_forged_with_another_sysid_on_the_rogues_own_key_is_dropped(guarded: Network,
                                                                           scenario: Scenario) -> None:
     """usv1 may put on its own actuator key, so it puts there an actuator command whose MAVLink source
-    system is usv2's: the router relays it (its own key) and the physics' decode drops it, since a
-    sender-keyed stream must come from the key's sysid; usv1's genuine command after it is kept."""
+    system is usv2's: the router relays it (its own key) and the physics' decode rejects it, since a
+    vehicle's own stream must come from the key's sysid; usv1's genuine command after it is kept."""
     kinds = {v.sysid: v.kind for v in scenario.vehicles}
     rogue_id, victim_id = sysid(scenario, ROGUE), sysid(scenario, VICTIM)
     physics_wire = FleetWire(250, kinds)
-    with ZenohBus(guarded.session(PHYSICS), physics_wire.encode, physics_wire.decode) as physics, \
+    with ZenohBus(guarded.session(PHYSICS), physics_wire.encode, physics_wire.decode,
+                  rejected=(RejectedMessage,)) as physics, \
             ZenohBus(guarded.session(ROGUE), FleetWire(victim_id, kinds).encode, lambda raw, _key: raw) as forger, \
             ZenohBus(guarded.session(ROGUE), FleetWire(rogue_id, kinds).encode, lambda raw, _key: raw) as rogue:
         commands = physics.subscribe(keys.every_vehicle(FLEET, keys.ACTUATOR))
@@ -252,10 +254,11 @@ def test_a_frame_forged_with_another_sysid_on_the_rogues_own_key_is_dropped(guar
         rogue.publish(own_key, ActuatorCommand(rogue_id, 1.0, (10.0, 0.0)))
         assert commands.wait(lambda pending: any(m.sysid == rogue_id for m in pending), WAIT_S)
         assert commands.drain() == [ActuatorCommand(rogue_id, 1.0, (10.0, 0.0))]
-        assert physics.counters()[own_key]["decode_errors"] == 1
+        assert physics.counters()[own_key]["rejected"] == 1
 
 
-def test_the_key_binds_the_sender_of_every_sender_keyed_stream(scenario: Scenario) -> None:
+def test_the_key_binds_the_sender_of_every_vehicle_stream(scenario: Scenario) -> None:
+    """A frame with usv2's source system on each of usv1's own keys is rejected; usv1's own is read."""
     kinds = {v.sysid: v.kind for v in scenario.vehicles}
     rogue_id, victim_id = sysid(scenario, ROGUE), sysid(scenario, VICTIM)
     receiver, forger, genuine = FleetWire(250, kinds), FleetWire(victim_id, kinds), FleetWire(rogue_id, kinds)
@@ -266,11 +269,14 @@ def test_the_key_binds_the_sender_of_every_sender_keyed_stream(scenario: Scenari
                 keys.FENCE: ObstacleSet(0.0, ((1.0, 2.0), (3.0, 4.0)))}
     for stream, message in messages.items():
         key = keys.vehicle_key(FLEET, rogue_id, stream)
-        with pytest.raises(ValueError, match=f"from sysid {victim_id}"):
+        with pytest.raises(RejectedMessage, match="source system"):
             receiver.decode(forger.encode(message), key)
         honest = message._replace(sysid=rogue_id) if hasattr(message, "sysid") else message
         assert receiver.decode(genuine.encode(honest), key) is not None, stream
-    assert receiver.decode(forger.encode(messages[keys.FENCE]), keys.fleet_key(FLEET, keys.FENCE)) is not None
+    fleet_fence = keys.fleet_key(FLEET, keys.FENCE)  # the fleet's fence: the GCS's, not a vehicle's
+    with pytest.raises(RejectedMessage, match="source system"):
+        receiver.decode(forger.encode(messages[keys.FENCE]), fleet_fence)
+    assert receiver.decode(FleetWire(GCS_SYSID, kinds).encode(messages[keys.FENCE]), fleet_fence) is not None
 
 
 # -- (2) subscriptions ----------------------------------------------------------------
@@ -421,11 +427,10 @@ def test_rules_cover_what_every_node_declares(scenario: Scenario) -> None:
     recorder = Recorder([RecordedVehicle(v.name, v.kind, v.sysid, tuple(v.formation_offset_m))
                          for v in scenario.vehicles], leader_trajectory(scenario), 0.0, FLEET)
     assert all(included(roles[RECORDER].subscribes, k) for k in recorder.subscriptions())
-    streams = {value for name, value in vars(keys).items() if name.isupper() and isinstance(value, str)}
-    for stream in streams:  # a new stream needs its rules (and, if its key names the sender, SENDER_KEYED)
+    streams = {value for name, value in vars(keys).items()
+               if name.isupper() and isinstance(value, str) and value != keys.ALL}
+    for stream in streams:  # a new stream needs its rules
         assert any(k.endswith(f"/{stream}") for r in roles.values() for k in r.publishes), f"nobody puts {stream}"
-    vehicle_streams = {k.rsplit("/", 1)[1] for k in roles[VICTIM].publishes}
-    assert vehicle_streams == SENDER_KEYED
     state_writers = [r.user for r in roles.values() if any(k.endswith("/state") for k in r.publishes)]
     leader_writers = [r.user for r in roles.values() if ground.leader_key in r.publishes]
     assert (state_writers, leader_writers) == ([PHYSICS], [GCS])

@@ -18,10 +18,12 @@ import time
 from pymavlink.dialects.v20 import common as mavlink2
 
 from comms import keys
+from comms.cli import OneLineParser
 from comms.network import NetworkConfigError, NetworkOpenError, add_network_arguments
 from comms.runtime import MAV_STATE_ACTIVE, MAV_STATE_CRITICAL, ProcessBus, add_clock_arguments
 from comms.mission_protocol import FenceReceiver
 from comms.schedule import every_ticks, is_due, tick_of
+from comms.validation import MessageBounds
 from comms.wire import COMPONENT_ID, RadioStatusMsg
 from comms.zenoh_bus import ZenohSubscription
 from fleet.errors import FleetError
@@ -41,7 +43,7 @@ IDLE_WAIT_S = 0.2
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="python -m vehicles", description="One vehicle's controller process.")
+    p = OneLineParser(prog="python -m vehicles", description="One vehicle's controller process.")
     p.add_argument("scenario", help="scenario file (TOML)")
     who = p.add_mutually_exclusive_group(required=True)
     who.add_argument("--vehicle", metavar="NAME", help="vehicle name in the scenario")
@@ -83,7 +85,8 @@ def run(args: argparse.Namespace) -> int:
     node.warm_up()
     misses = 0
     timing = ControlTiming(period, args.speed if args.realtime else None)
-    with ProcessBus(args, args.fleet_id, me.sysid, kinds, MAV_TYPES[me.kind]) as proc:
+    with ProcessBus(args, args.fleet_id, me.sysid, kinds, MAV_TYPES[me.kind],
+                    MessageBounds.from_config(scenario.plausibility)) as proc:
         subs = {keys.parse_key(k)[2]: proc.bus.subscribe(k) for k in node.subscriptions(args.fleet_id)}
         state_sub = subs[keys.STATE]
         mission = proc.bus.subscribe(keys.vehicle_key(args.fleet_id, me.sysid, keys.MISSION))
@@ -117,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
                 proc.bus.publish(radio_key, RadioStatusMsg(me.sysid, lost, free_pct))
             proc.custom_mode = int(Mode.HOLD if node.failsafe else node.mode)
             proc.system_status = MAV_STATE_CRITICAL if node.failsafe else MAV_STATE_ACTIVE
-    report = {"vehicle": name, "lockstep_input_misses": misses, **timing.summary()}
+    report = {"vehicle": name, "lockstep_input_misses": misses, **timing.summary(), "transport": proc.bus.totals()}
     if links is not None:
         report["links"] = links.report()
     print(json.dumps(report), flush=True)
