@@ -13,7 +13,10 @@
 #
 #     fleet access-control scenarios/case1.toml --compose --out secrets
 # Not a service yet: the launcher's recorder (run folder and fleet.tlog); use `fleet up` to record.
+# MAVLink 2 signing on: every fleet service reads FLEET_SIGNING_KEY from ./docker/signing.env (git ignores it);
+# make it once with `python -m comms.signing_key keygen docker/signing.env --env`; tools on the host need the same key.
 #
+#     python -m comms.signing_key keygen docker/signing.env --env
 #     docker compose up --build --exit-code-from physics   # stops every service when the physics ends
 name: "uavusv-fleet-case1"
 services:
@@ -69,6 +72,8 @@ services:
       - "tcp/zenoh-router:7447"
       - "--config"
       - "/run/secrets/physics.json5"
+    env_file:
+      - "./docker/signing.env"
     depends_on:
       zenoh-router:
         condition: "service_healthy"
@@ -106,6 +111,8 @@ services:
       - "tcp/zenoh-router:7447"
       - "--config"
       - "/run/secrets/uav.json5"
+    env_file:
+      - "./docker/signing.env"
     depends_on:
       zenoh-router:
         condition: "service_healthy"
@@ -143,6 +150,8 @@ services:
       - "tcp/zenoh-router:7447"
       - "--config"
       - "/run/secrets/usv1.json5"
+    env_file:
+      - "./docker/signing.env"
     depends_on:
       zenoh-router:
         condition: "service_healthy"
@@ -180,6 +189,8 @@ services:
       - "tcp/zenoh-router:7447"
       - "--config"
       - "/run/secrets/usv2.json5"
+    env_file:
+      - "./docker/signing.env"
     depends_on:
       zenoh-router:
         condition: "service_healthy"
@@ -217,6 +228,8 @@ services:
       - "tcp/zenoh-router:7447"
       - "--config"
       - "/run/secrets/usv3.json5"
+    env_file:
+      - "./docker/signing.env"
     depends_on:
       zenoh-router:
         condition: "service_healthy"
@@ -254,6 +267,8 @@ services:
       - "tcp/zenoh-router:7447"
       - "--config"
       - "/run/secrets/usv4.json5"
+    env_file:
+      - "./docker/signing.env"
     depends_on:
       zenoh-router:
         condition: "service_healthy"
@@ -282,6 +297,8 @@ services:
       - "tcp/zenoh-router:7447"
       - "--config"
       - "/run/secrets/gcs.json5"
+    env_file:
+      - "./docker/signing.env"
     depends_on:
       zenoh-router:
         condition: "service_healthy"

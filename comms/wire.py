@@ -28,13 +28,28 @@ fence          MISSION_COUNT + MISSION_ITEM_INTs      all: source = the GCS; <sy
 
 and every decoded message passes :func:`comms.validation.check` with the
 wire's bounds (finite values, physically plausible magnitudes).
+
+Signing (docs/security.md). A wire given the fleet's key signs every frame it
+encodes, with its source system as the link id (one link per process: every
+process has its own sysid), and :meth:`FleetWire.decode` first puts every frame
+of a payload through the :class:`comms.signing.Verifier` with the key as the
+channel: a frame it refuses raises :class:`comms.signing.SignatureRejected`
+(a CodecError), which the Zenoh bus counts as ``signature_rejected``. Each key
+also says what may travel on it (:func:`expected_on`): its stream's message
+ids; on a vehicle's own streams (actuator, position, telemetry, heartbeat,
+command ack, mission reply, its fence) only that sysid sends; a state names no
+vehicle, so the physics signs each vehicle's state with that vehicle's sysid
+as the link id, and a state key takes only that link id. A signed frame that
+does not fit its key was taken from another key: refused as a replay. Without
+a key the wire sends unsigned frames and reads signed ones unchecked.
 """
 
 from __future__ import annotations
 
 import functools
 from collections.abc import Mapping
-from typing import Any, NamedTuple
+from functools import lru_cache
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from pymavlink.dialects.v20 import common as mavlink2
 
@@ -61,6 +76,10 @@ from comms.messages import (
     VehicleCommand,
 )
 from comms.validation import ACTUATOR_CHANNELS, MessageBounds, RejectedMessage, check
+from comms.signing import REASONS, SIGNATURE_LEN, Expected, Signer, Verifier
+
+if TYPE_CHECKING:
+    from comms.signing_key import SigningKey
 
 PHYSICS_SYSID = 250
 GCS_SYSID = 255
@@ -69,8 +88,25 @@ COMPONENT_ID = mavlink2.MAV_COMP_ID_AUTOPILOT1
 FENCE_RADIUS_M = 1.0
 
 _HEADER_AND_CRC = 12  # MAVLink 2: 10 header bytes + 2 CRC bytes around the payload
-_SIGNATURE = 13
-_SIGNED_FLAG = 0x01
+_SIGNED_FLAG = mavlink2.MAVLINK_IFLAG_SIGNED
+# Streams on fleet/<id>/<sysid>/... that only <sysid> itself sends.
+SENDER_KEYED = frozenset({keys.ACTUATOR, keys.POSITION, keys.TELEMETRY, keys.HEARTBEAT, keys.COMMAND_ACK,
+                          keys.MISSION_REPLY, keys.FENCE, keys.RADIO})
+_MISSION_IDS = frozenset(cls.id for cls in mavlink2.mavlink_map.values() if cls.msgname.startswith("MISSION_"))
+STREAM_MESSAGE_IDS = {
+    keys.STATE: frozenset({mavlink2.MAVLINK_MSG_ID_ODOMETRY}),
+    keys.ACTUATOR: frozenset({mavlink2.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS}),
+    keys.POSITION: frozenset({mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED}),
+    keys.TELEMETRY: frozenset({mavlink2.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY}),
+    keys.HEARTBEAT: frozenset({mavlink2.MAVLINK_MSG_ID_HEARTBEAT}),
+    keys.COMMAND: frozenset({mavlink2.MAVLINK_MSG_ID_COMMAND_LONG}),
+    keys.COMMAND_ACK: frozenset({mavlink2.MAVLINK_MSG_ID_COMMAND_ACK}),
+    keys.LEADER: frozenset({mavlink2.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED}),
+    keys.FENCE: frozenset({mavlink2.MAVLINK_MSG_ID_MISSION_COUNT, mavlink2.MAVLINK_MSG_ID_MISSION_ITEM_INT}),
+    keys.MISSION: _MISSION_IDS,
+    keys.MISSION_REPLY: _MISSION_IDS,
+    keys.RADIO: frozenset({mavlink2.MAVLINK_MSG_ID_RADIO_STATUS}),
+}
 
 
 class HeartbeatMsg(NamedTuple):
@@ -100,11 +136,14 @@ _NOT_AN_ID = -1  # what _key_sysid gives a <sysid> chunk that is neither "all" n
 
 
 class FleetWire:
-    """Encode and decode for one process (its MAVLink source system)."""
+    """Encode and decode for one process (its MAVLink source system), signed when given a key."""
 
-    def __init__(self, source_system: int, vehicle_kinds: Mapping[int, str],
+    def __init__(self, source_system: int, vehicle_kinds: Mapping[int, str], key: SigningKey | None = None,
                  bounds: MessageBounds = MessageBounds()) -> None:
-        self.codec = MavlinkCodec(source_system, COMPONENT_ID)
+        self.key_id = key.key_id if key is not None else None
+        self._verifier = Verifier(key.secret) if key is not None else None
+        signer = Signer(key.secret, link_id=source_system) if key is not None else None
+        self.codec = MavlinkCodec(source_system, COMPONENT_ID, signer)
         self.bounds = bounds
         self._state_types = {sysid: STATE_TYPES[kind] for sysid, kind in vehicle_kinds.items()}
         self._channels = {sysid: ACTUATOR_CHANNELS[kind] for sysid, kind in vehicle_kinds.items()}
@@ -124,6 +163,34 @@ class FleetWire:
             keys.RADIO: self._read_radio,
         }
 
+    @property
+    def signed(self) -> bool:
+        """True when this wire signs what it sends and verifies what it reads."""
+        return self._verifier is not None
+
+    def frame_size(self, message: Message) -> int:
+        """Bytes of the frame that carries ``message``, the signature included when the wire signs."""
+        return self.codec.frame_size(message) + (SIGNATURE_LEN if self.signed else 0)
+
+    def rejections(self) -> dict[str, int]:
+        """Frames the verifier refused, per reason (all 0 without signing)."""
+        return self._verifier.rejected() if self._verifier is not None else dict.fromkeys(REASONS, 0)
+
+    def verify(self, payload: bytes, key: str) -> bytes:
+        """``payload`` when each of its frames passes the signing policy on ``key`` (no-op without a key).
+
+        SignatureRejected for a refused frame, CodecError for one that cannot be split out.
+        """
+        if self._verifier is None:
+            return payload
+        expected = expected_on(key)
+        if _one_frame(payload):
+            self._verifier.check(payload, key, expected)
+        else:
+            for frame in split_frames(payload):
+                self._verifier.check(frame, key, expected)
+        return payload
+
     def encode(self, message: Message | HeartbeatMsg) -> bytes:
         if isinstance(message, ObstacleSet):
             return self._encode_fence(message)
@@ -141,6 +208,8 @@ class FleetWire:
         if isinstance(message, CommandAck):
             return self.codec.encode_mavlink(mavlink2.MAVLink_command_ack_message(
                 message.command, message.result, 0, 0, message.target_sysid, 0))
+        if isinstance(message, (UsvStateMsg, UavStateMsg)):
+            return self.codec.encode(message, link_id=message.sysid)  # the state key takes only this link id
         return self.codec.encode(message)
 
     def round_trip(self, message: Message) -> Message:
@@ -151,7 +220,17 @@ class FleetWire:
         return carried
 
     def decode(self, payload: bytes, key: str) -> Message | HeartbeatMsg:
-        """The message on ``key``, or CodecError (a ValueError) and no other exception.
+        """The message on ``key``, verified when the wire has the fleet's key; CodecError (a ValueError)
+        and no other exception otherwise: SignatureRejected for a frame the signing policy refuses,
+        RejectedMessage for a readable one refused (see :meth:`decode_verified`)."""
+        if not isinstance(key, str):
+            raise CodecError(f"a key is a string, not {type(key).__name__}")
+        if not isinstance(payload, (bytes, bytearray, memoryview)):
+            raise CodecError(f"a payload is bytes, not {type(payload).__name__}")
+        return self.decode_verified(self.verify(bytes(payload), key), key)
+
+    def decode_verified(self, payload: bytes, key: str) -> Message | HeartbeatMsg:
+        """The message on ``key`` of a payload :meth:`verify` has passed.
 
         A payload that is not one readable frame of the stream's message raises
         CodecError; a readable one refused raises its subclass RejectedMessage:
@@ -159,10 +238,6 @@ class FleetWire:
         a vehicle not in this fleet, another message than the stream carries,
         or values :func:`comms.validation.check` refuses.
         """
-        if not isinstance(key, str):
-            raise CodecError(f"a key is a string, not {type(key).__name__}")
-        if not isinstance(payload, (bytes, bytearray, memoryview)):
-            raise CodecError(f"a payload is bytes, not {type(payload).__name__}")
         try:
             _, sender, stream = keys.parse_key(key)
         except ValueError as exc:
@@ -300,6 +375,25 @@ def _expect_name(msg: Any, names: tuple[str, ...], key: str) -> None:
         raise RejectedMessage(f"{key}: a {msg.get_type()}, the stream carries {' or '.join(names)}")
 
 
+@lru_cache(maxsize=4096)  # bounded: keys come from the network
+def expected_on(key: str) -> Expected:
+    """What a signed frame on ``key`` must be: its stream's messages, from its own vehicle or link."""
+    try:
+        _, sender, stream = keys.parse_key(key)
+    except ValueError as exc:
+        raise CodecError(str(exc)) from None
+    sysid = int(sender) if sender.isdigit() else None
+    return Expected(source_system=sysid if stream in SENDER_KEYED else None,
+                    link_id=sysid if stream == keys.STATE else None,
+                    message_ids=STREAM_MESSAGE_IDS.get(stream, frozenset()))
+
+
+def _one_frame(payload: bytes) -> bool:
+    """Whether ``payload`` is as long as the one frame its first header announces."""
+    return len(payload) >= 3 and len(payload) == (
+        _HEADER_AND_CRC + payload[1] + (SIGNATURE_LEN if payload[2] & _SIGNED_FLAG else 0))
+
+
 def split_frames(payload: bytes) -> list[bytes]:
     """The MAVLink 2 frames of a payload that holds one or several, each checked; CodecError if any is not."""
     if not isinstance(payload, (bytes, bytearray, memoryview)):
@@ -312,7 +406,7 @@ def split_frames(payload: bytes) -> list[bytes]:
             raise CodecError("fence payload ends inside a frame header")
         length = _HEADER_AND_CRC + payload[offset + 1]
         if payload[offset + 2] & _SIGNED_FLAG:
-            length += _SIGNATURE
+            length += SIGNATURE_LEN
         frame = payload[offset:offset + length]
         frame_header(frame)  # checks the magic byte, the length and the CRC
         frames.append(frame)

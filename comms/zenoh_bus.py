@@ -31,8 +31,10 @@ Counters, per concrete key, on both sides (``ZenohBus.counters()``):
 of this bus received, readable or not (a payload matching two subscriptions
 counts twice); ``decode_errors`` for those dropped because ``decode`` failed,
 ``rejected`` for those dropped because it raised one of the bus's ``rejected``
-exception types. So ``messages_received - decode_errors - rejected`` is what
-the drains return.
+exception types, ``signature_rejected`` for those dropped because ``decode``
+raised :class:`comms.signing.SignatureRejected` (the signing policy refused
+them). So ``messages_received - decode_errors - rejected - signature_rejected``
+is what the drains return.
 
 Lifecycle: zenoh-python serves each Python callback from a non-daemon thread
 that ends only when its subscriber (or matching listener) is undeclared or the
@@ -57,14 +59,18 @@ from typing import Any, Generic, TypeVar
 import zenoh
 import zenoh.handlers
 
+from comms.signing import SignatureRejected
+
 __all__ = ["ZenohBus", "ZenohSubscription", "COUNTER_NAMES"]
 
 M = TypeVar("M")
 
 log = logging.getLogger(__name__)
 
-COUNTER_NAMES = ("messages_sent", "bytes_sent", "messages_received", "bytes_received", "decode_errors", "rejected")
-_SENT, _BYTES_SENT, _RECEIVED, _BYTES_RECEIVED, _DECODE_ERRORS, _REJECTED = range(len(COUNTER_NAMES))
+COUNTER_NAMES = ("messages_sent", "bytes_sent", "messages_received", "bytes_received", "decode_errors", "rejected",
+                 "signature_rejected")
+_SENT, _BYTES_SENT, _RECEIVED, _BYTES_RECEIVED, _DECODE_ERRORS, _REJECTED, _SIGNATURE_REJECTED = range(
+    len(COUNTER_NAMES))
 
 
 _live_buses: weakref.WeakSet[ZenohBus[Any]] = weakref.WeakSet()
@@ -180,6 +186,10 @@ class ZenohSubscription(Generic[M]):
             key = str(sample.key_expr)
             try:
                 message = self._decode(raw, key)
+            except SignatureRejected as exc:
+                self._bus._count_received(key, len(raw), decoded=False, signature=True)
+                log.debug("%s: refused a payload of %d bytes: %s", key, len(raw), exc)
+                return
             except ValueError as exc:
                 refused = isinstance(exc, self._bus.rejected)
                 self._bus._count_received(key, len(raw), decoded=False, refused=refused)
@@ -376,14 +386,17 @@ class ZenohBus(Generic[M]):
                 self._publishers[key] = publisher
             return publisher
 
-    def _count_received(self, key: str, size: int, *, decoded: bool, refused: bool = False) -> None:
+    def _count_received(self, key: str, size: int, *, decoded: bool, refused: bool = False,
+                        signature: bool = False) -> None:
         with self._lock:
             c = self._counters.get(key)
             if c is None:
                 c = self._counters[key] = [0] * len(COUNTER_NAMES)
             c[_RECEIVED] += 1
             c[_BYTES_RECEIVED] += size
-            if refused:
+            if signature:
+                c[_SIGNATURE_REJECTED] += 1
+            elif refused:
                 c[_REJECTED] += 1
             elif not decoded:
                 c[_DECODE_ERRORS] += 1

@@ -24,6 +24,7 @@ class RunOptions:
     seed: int = 0
     fleet_id: str = "demo"
     wire_fidelity: bool = False
+    signing: bool = True  # distributed runs: MAVLink 2 signing on every link (docs/security.md)
     links: LinkSettings = field(default_factory=LinkSettings)
 
 

@@ -14,6 +14,7 @@ from fleet.build import RunOptions
 from fleet.access_control import GCS_STATUS
 from fleet.credentials import RUN_FOLDER_NAME, client_file_name
 from fleet.credentials import add_command as add_access_control_command
+from fleet.errors import FleetError
 from fleet.link_options import add_link_arguments, link_settings, settings_scenario
 from fleet.output import prepare_folder, write_json_atomic, write_pictures, write_trajectory
 from fleet.progress import ProgressBar
@@ -46,6 +47,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     up.add_argument("--access-control", action="store_true",
                     help="the router admits only the fleet's users (fresh passwords in OUT/access-control) and lets "
                          "each role put and subscribe only on its own keys (docs/security.md)")
+    up.add_argument("--signing", action=argparse.BooleanOptionalAction, default=True,
+                    help="MAVLink 2 signing on every link (default: on; --no-signing for tools that cannot sign)")
+    up.add_argument("--signing-key-file", type=Path, default=None, metavar="FILE",
+                    help="the fleet's key, 64 hex digits (default: $FLEET_SIGNING_KEY_FILE, $FLEET_SIGNING_KEY, "
+                         "else a fresh key in the run folder, removed at the end)")
     up.set_defaults(handler=cmd_up)
     add_stress_command(sub, _add_run_options, _positive_int)
     add_access_control_command(sub)
@@ -113,20 +119,27 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_up(args: argparse.Namespace) -> int:
+    from comms.signing_key import SigningConfigError
+    from fleet.fleet_signing import fleet_key
     from fleet.up import run_distributed
 
     scenario = _load(args)
     out = prepare_folder(args.out)
     fleet_id = args.fleet_id or f"up{os.getpid()}"
     options = RunOptions(gains=args.gains, controller=args.controller, quantization=not args.no_quantization,
-                         seed=args.seed, fleet_id=fleet_id, links=link_settings(args))
+                         seed=args.seed, fleet_id=fleet_id, signing=args.signing, links=link_settings(args))
+    try:
+        signing = fleet_key(args.signing, out, args.signing_key_file)
+    except SigningConfigError as exc:
+        raise FleetError(str(exc)) from None
     print(f"fleet {fleet_id}: starting physics, {len(scenario.vehicles)} vehicles and the GCS", file=sys.stderr)
     credentials = (f" --config {out / RUN_FOLDER_NAME / client_file_name(GCS_STATUS)}"
                    if args.access_control else "")
     print(f"fleet {fleet_id}: router on {args.listen}; e.g. gcs status {args.scenario} --fleet-id {fleet_id} "
           f"--mode client --connect {args.listen}{credentials}", file=sys.stderr)
+    print(f"fleet {fleet_id}: {signing.describe()}", file=sys.stderr)
     result = run_distributed(args.scenario, options, args.duration, out, realtime=args.realtime, speed=args.speed,
-                             endpoint=args.listen, access_control=args.access_control)
+                             endpoint=args.listen, signing=signing, access_control=args.access_control)
     _write_run_folder(args, out, scenario, result)
     print(f"tlog:       {out / 'fleet.tlog'} ({result.metrics['tlog_frames']} frames)")
     return 0

@@ -12,6 +12,13 @@ file, with its password, as a compose secret from ``secrets/`` (written by
 ``fleet access-control scenarios/case1.toml --compose --out secrets``). ``tests/test_compose.py``
 fails when the committed ``docker-compose.yml`` differs from what this module
 renders, so a change to the topology must be regenerated.
+
+Signing is on: every fleet service reads ``FLEET_SIGNING_KEY`` from the env
+file ``docker/signing.env`` (kept out of git; make it with
+``python -m comms.signing_key keygen docker/signing.env --env``). An env file
+rather than a compose secret because compose mounts a file secret with the
+host file's owner and mode, which the image's user (uid 10001) cannot read
+from a 0600 file. ``--no-signing`` renders a fleet that does not sign.
 """
 
 from __future__ import annotations
@@ -45,6 +52,8 @@ SECRETS_COMMAND = "fleet access-control scenarios/case1.toml --compose --out sec
 SCENARIO_IN_CONTAINER = "/fleet/scenario.toml"
 IMAGE = "uavusv-fleet:local"
 COMPOSE_FLEET_ID = "compose"
+SIGNING_ENV_FILE = "./docker/signing.env"
+SIGNING_KEYGEN = f"python -m comms.signing_key keygen {SIGNING_ENV_FILE.removeprefix('./')} --env"
 
 _HEALTHCHECK = f"import socket; socket.create_connection(('127.0.0.1', {ROUTER_PORT}), 1).close()"
 
@@ -68,11 +77,13 @@ def compose_document(scenario_path_in_container: str, scenario: Scenario, option
     }}
     processes = fleet_processes(scenario_path_in_container, scenario, options, duration_s, router_endpoint)
     credentials = {p.name: f"{SECRETS_IN_CONTAINER}/{client_file_name(p.name)}" for p in processes}
+    signing = {"env_file": [SIGNING_ENV_FILE]} if options.signing else {}
     for p in fleet_processes(scenario_path_in_container, scenario, options, duration_s, router_endpoint,
                              client_configs=credentials):
         services[p.name] = {
             **common,
             "command": ["python", "-m", *p.argv],
+            **signing,
             "depends_on": {ROUTER_SERVICE: {"condition": "service_healthy"}},
             "volumes": [f"{host}:{scenario_path_in_container}:ro"],
             "secrets": [client_file_name(p.name)],
@@ -108,10 +119,21 @@ def render_compose(scenario_path_in_container: str, scenario: Scenario, options:
         "#",
         f"#     {SECRETS_COMMAND}",
         "# Not a service yet: the launcher's recorder (run folder and fleet.tlog); use `fleet up` to record.",
-        "#",
+        *_signing_header(options.signing),
         "#     docker compose up --build --exit-code-from physics   # stops every service when the physics ends",
     ]
     return "\n".join(header) + "\n" + "\n".join(_yaml_lines(doc, 0)) + "\n"
+
+
+def _signing_header(signing: bool) -> list[str]:
+    """The header's lines on signing, down to the commands that start the fleet."""
+    if not signing:
+        return ["# MAVLink 2 signing off (--no-signing): frames go unsigned and are read unchecked.", "#"]
+    return [f"# MAVLink 2 signing on: every fleet service reads FLEET_SIGNING_KEY from {SIGNING_ENV_FILE} "
+            "(git ignores it);",
+            f"# make it once with `{SIGNING_KEYGEN}`; tools on the host need the same key.",
+            "#",
+            f"#     {SIGNING_KEYGEN}"]
 
 
 # -- a YAML writer for this document: block mappings and sequences, JSON scalars -----
@@ -165,7 +187,7 @@ def router_main(argv: list[str] | None = None) -> int:
     """A Zenoh router until SIGINT or SIGTERM: listens on tcp/0.0.0.0:7447 unless told otherwise."""
     parser = argparse.ArgumentParser(prog="python -m fleet.compose --router",
                                      description="The fleet's Zenoh router (multicast scouting off by default).")
-    add_network_arguments(parser)
+    add_network_arguments(parser, signing=False)
     args = parser.parse_args(argv)
     if args.mode not in (None, "router"):
         parser.error(f"--mode {args.mode}: the router runs in router mode")
@@ -206,6 +228,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-quantization", action="store_true")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--fleet-id", default=COMPOSE_FLEET_ID)
+    p.add_argument("--signing", action=argparse.BooleanOptionalAction, default=True,
+                   help=f"MAVLink 2 signing, key from {SIGNING_ENV_FILE} (default: on)")
     add_link_arguments(p)
     args = p.parse_args(argv)
     links = link_settings(args)
@@ -215,11 +239,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"fleet.compose: error: {exc}", file=sys.stderr)
         return 2
     options = RunOptions(gains=args.gains, controller=args.controller, quantization=not args.no_quantization,
-                         seed=args.seed, fleet_id=args.fleet_id, links=links)
+                         seed=args.seed, fleet_id=args.fleet_id, signing=args.signing, links=links)
     duration_s = scenario.time.duration_s if args.duration is None else args.duration
     link_keys = {"profile", "loss", "burst", "latency_ms", "jitter_ms", "bandwidth_bps", "link_streams", "outage"}
-    given = [f"--{k.replace('_', '-')}" + ("" if v is True else f" {v}") for k, v in vars(args).items()
-             if k != "scenario" and k not in link_keys and v != p.get_default(k)]
+    given = [("--no-" if v is False else "--") + k.replace("_", "-") + ("" if isinstance(v, bool) else f" {v}")
+             for k, v in vars(args).items() if k != "scenario" and k not in link_keys and v != p.get_default(k)]
     command = " ".join(["python -m fleet.compose", args.scenario, *given, *links.to_argv(), "> docker-compose.yml"])
     sys.stdout.write(render_compose(SCENARIO_IN_CONTAINER, scenario, options, duration_s,
                                     scenario_on_host=args.scenario, command=command))

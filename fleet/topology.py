@@ -28,6 +28,8 @@ def fleet_processes(scenario_path: Path | str, scenario: Scenario, options: RunO
     ``client_configs`` gives a process (by name) a Zenoh ``--config`` file: its credentials
     under access control (fleet/credentials.py), so no secret is on a command line."""
     net = ("--fleet-id", options.fleet_id, "--mode", "client", "--connect", endpoint)
+    if not options.signing:
+        net += ("--no-signing",)  # with signing on, each process finds the key in its environment
     clock = ("--realtime",) if realtime else ("--lockstep",)
     path = str(scenario_path)
     links = options.links.to_argv()

@@ -2,10 +2,12 @@
 
 Per vehicle: MAV_TYPE, mode, MAV_STATE, position, formation error against the
 scenario's leader at the broadcast's sim time, how long ago it was last heard,
-the link loss of its broadcasts (from their MAVLink sequence numbers), and what
-its own RADIO_STATUS says of its inbound radio links: frames lost there so far
-(the link model's losses, cuts and queue drops) and the free share of its
-fullest bandwidth queue.
+the link loss of its broadcasts (from their MAVLink sequence numbers), how
+many frames on its heartbeat and position keys the signing policy refused,
+and what its own RADIO_STATUS says of its inbound radio links: frames lost
+there so far (the link model's losses, cuts and queue drops) and the free
+share of its fullest bandwidth queue. Above the table, one line: signing on
+or off, and those refusals per reason.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from comms.mavlink_codec import frame_header
 from comms.messages import PositionBroadcast
 from comms.modes import Mode
 from comms.runtime import ProcessBus
+from comms.signing import REASONS
 from comms.validation import MessageBounds
 from comms.wire import HeartbeatMsg, RadioStatusMsg
 from comms.zenoh_bus import ZenohBus
@@ -54,6 +57,26 @@ class Row:
 class FleetTable:
     rows: dict[int, Row]
     loss: SequenceTracker = field(default_factory=SequenceTracker)
+    signing_key_id: str | None = None
+    rejected_by_reason: dict[str, int] = field(default_factory=dict)
+    rejected_by_sysid: dict[int, int] = field(default_factory=dict)
+
+    def signature_counts(self, by_reason: dict[str, int], bus_counters: list[dict[str, dict[str, int]]]) -> None:
+        """Take the verifier's refusals per reason and the buses' ``signature_rejected`` per vehicle key."""
+        self.rejected_by_reason = dict(by_reason)
+        by_sysid: dict[int, int] = {}
+        for counters in bus_counters:
+            for key, c in counters.items():
+                sender = keys.parse_key(key)[1]
+                if sender.isdigit():
+                    by_sysid[int(sender)] = by_sysid.get(int(sender), 0) + c.get("signature_rejected", 0)
+        self.rejected_by_sysid = by_sysid
+
+    def signing_line(self) -> str:
+        if self.signing_key_id is None:
+            return "signing: off (frames read unchecked)"
+        counts = ", ".join(f"{r} {self.rejected_by_reason.get(r, 0)}" for r in REASONS)
+        return f"signing: on, key {self.signing_key_id}; frames refused: {counts}"
 
     def heartbeat(self, hb: HeartbeatMsg, now_s: float) -> None:
         row = self.rows.get(hb.sysid)
@@ -72,8 +95,9 @@ class FleetTable:
             row.radio = msg
 
     def render(self, now_s: float) -> str:
-        lines = [f"{'vehicle':>8} {'sysid':>5} {'type':>9} {'mode':>9} {'state':>8} {'x [m]':>8} {'y [m]':>8} "
-                 f"{'error [m]':>9} {'heard':>7} {'loss':>6} {'rx lost':>7} {'queue':>5}"]
+        lines = [self.signing_line(),
+                 f"{'vehicle':>8} {'sysid':>5} {'type':>9} {'mode':>9} {'state':>8} {'x [m]':>8} {'y [m]':>8} "
+                 f"{'error [m]':>9} {'heard':>7} {'loss':>6} {'refused':>7} {'rx lost':>7} {'queue':>5}"]
         for row in self.rows.values():
             counts = self.loss.sources.get((row.sysid, mavlink2.MAV_COMP_ID_AUTOPILOT1))
             p = row.position
@@ -84,7 +108,7 @@ class FleetTable:
             rx, queue = (str(row.radio.rx_errors), f"{100 - row.radio.tx_buffer_free_pct}%") if row.radio else ("-", "-")
             lines.append(f"{row.name:>8} {row.sysid:>5} {TYPES.get(row.mav_type, '-'):>9} {mode:>9} "
                          f"{STATES.get(row.state, '-'):>8} {x:>8} {y:>8} {row.error_m:9.2f} {heard:>7} {loss:>6} "
-                         f"{rx:>7} {queue:>5}")
+                         f"{self.rejected_by_sysid.get(row.sysid, 0):>7} {rx:>7} {queue:>5}")
         return "\n".join(lines)
 
 
@@ -95,6 +119,7 @@ def run(args: argparse.Namespace) -> int:
     kinds = {v.sysid: v.kind for v in scenario.vehicles}
     with ProcessBus(args, args.fleet_id, GCS_STATUS_SYSID, kinds, mavlink2.MAV_TYPE_GCS,
                     MessageBounds.from_config(scenario.plausibility)) as proc:
+        table.signing_key_id = proc.wire.key_id
         heartbeats = proc.bus.subscribe(keys.every_vehicle(args.fleet_id, keys.HEARTBEAT))
         radios = proc.bus.subscribe(keys.every_vehicle(args.fleet_id, keys.RADIO))
         framed = ZenohBus(proc.session, bytes, lambda raw, key: (frame_header(raw), proc.wire.decode(raw, key)))
@@ -117,6 +142,7 @@ def run(args: argparse.Namespace) -> int:
                 for header, msg in positions.drain():
                     table.loss.add(header.source_system, header.source_component, header.sequence)
                     table.position(msg, leader.sample(msg.time_s).position_m, now)
+                table.signature_counts(proc.wire.rejections(), [proc.bus.counters(), framed.counters()])
                 if live and now >= next_draw:
                     next_draw = now + 1.0
                     prefix = "\x1b[H\x1b[2J" if sys.stdout.isatty() else ""

@@ -87,6 +87,7 @@ def run(args: argparse.Namespace) -> dict:
             "ticks": physics.tick,
             "lockstep_deadline_misses": sum(v.missed_commands for v in physics.vehicles.values()),
             "transport": node.bus.totals(),
+            "signing": node.signing_report(),
             "links": {} if links is None else links.report(),
         }
 

@@ -131,7 +131,7 @@ def garbage_plan(fleet_id: str, rng: random.Random) -> list[tuple[str, bytes]]:
 
 def refused(key: str, payload: bytes) -> bool:
     try:
-        FleetWire(254, KINDS, BOUNDS).decode(payload, key)
+        FleetWire(254, KINDS, bounds=BOUNDS).decode(payload, key)
     except CodecError:
         return True
     return False
@@ -144,7 +144,7 @@ def test_the_garbage_plan_is_all_refused():
     counts = Counter()
     for k, p in plan:
         try:
-            FleetWire(254, KINDS, BOUNDS).decode(p, k)
+            FleetWire(254, KINDS, bounds=BOUNDS).decode(p, k)
         except RejectedMessage:
             counts["rejected"] += 1
         except CodecError:
@@ -160,7 +160,7 @@ def test_a_subscriber_counts_every_garbage_payload_and_still_gets_every_good_mes
     key = keys.vehicle_key(fleet_id, 2, keys.ACTUATOR)
     plan = [(k, p) for k, p in garbage_plan(fleet_id, random.Random(2)) if k == key]
     rng = random.Random(3)
-    wire = FleetWire(254, KINDS, BOUNDS)
+    wire = FleetWire(254, KINDS, bounds=BOUNDS)
     good = [ActuatorCommand(2, i * 0.01, (float(i % 7), -0.2)) for i in range(500)]
     sent = Counter()
     endpoint = f"tcp/127.0.0.1:{port}"
@@ -299,7 +299,9 @@ def test_a_fleet_flooded_with_garbage_keeps_its_lockstep_and_its_trajectories(tm
     rogue = Rogue(endpoint, fleet_id, total, batch=100, pace_sim_s=0.1)
     rogue.start()
     try:
-        result = run_distributed(CASE1, RunOptions(fleet_id=fleet_id), duration_s, tmp_path, endpoint=endpoint)
+        # unsigned: the decoders are what this exercises (tests/test_signing_fleet.py floods a signed fleet)
+        result = run_distributed(CASE1, RunOptions(fleet_id=fleet_id, signing=False), duration_s, tmp_path,
+                                 endpoint=endpoint)
     finally:
         rogue.stop.set()
         rogue.join(timeout=60.0)

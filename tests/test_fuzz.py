@@ -97,7 +97,7 @@ STREAM_TYPES = {
 FENCE = mavlink2.MAV_MISSION_TYPE_FENCE
 
 REPORT: dict[str, Counter] = defaultdict(Counter)
-RECEIVER = FleetWire(254, KINDS, BOUNDS)
+RECEIVER = FleetWire(254, KINDS, bounds=BOUNDS)
 
 
 # -- the report ---------------------------------------------------------------------------------------

@@ -120,7 +120,8 @@ def run(args: argparse.Namespace) -> int:
                 proc.bus.publish(radio_key, RadioStatusMsg(me.sysid, lost, free_pct))
             proc.custom_mode = int(Mode.HOLD if node.failsafe else node.mode)
             proc.system_status = MAV_STATE_CRITICAL if node.failsafe else MAV_STATE_ACTIVE
-    report = {"vehicle": name, "lockstep_input_misses": misses, **timing.summary(), "transport": proc.bus.totals()}
+    report = {"vehicle": name, "lockstep_input_misses": misses, **timing.summary(), "transport": proc.bus.totals(),
+              "signing": proc.signing_report()}
     if links is not None:
         report["links"] = links.report()
     print(json.dumps(report), flush=True)
