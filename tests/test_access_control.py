@@ -328,7 +328,8 @@ def test_gcs_status_reads_the_fleet_with_its_own_credentials(guarded: Network, s
         beater.start()
         try:
             done = subprocess.run([sys.executable, "-m", "gcs", "status", str(CASE1), "--fleet-id", FLEET, "--once",
-                                   "--seconds", "3", "--config", str(network.files.clients[GCS_STATUS])],
+                                   "--seconds", "3", "--config", str(network.files.clients[GCS_STATUS]),
+                                   "--no-signing"],  # this test's heartbeats are unsigned: ACL alone
                                   cwd=REPO_ROOT, capture_output=True, text=True, timeout=60)
         finally:
             stop.set()
