@@ -7,6 +7,11 @@
 # 80.0 s, gains default, controller proposed, quantization on, seed 0, lockstep clock.
 # Docker networks carry no UDP multicast: multicast scouting is off and every client connects
 # to tcp/zenoh-router:7447 explicitly (the router also listens on 127.0.0.1:7447 of the host).
+# Access control (docker/zenoh-router-acl.json5, docs/security.md): the router admits only the
+# fleet's users and lets each put and subscribe only on its own keys; each service reads its password
+# from its compose secret. Write them first (into secrets/, which git ignores):
+#
+#     fleet access-control scenarios/case1.toml --compose --out secrets
 # Not a service yet: the launcher's recorder (run folder and fleet.tlog); use `fleet up` to record.
 # MAVLink 2 signing on: every fleet service reads FLEET_SIGNING_KEY from ./docker/signing.env (git ignores it);
 # make it once with `python -m comms.signing_key keygen docker/signing.env --env`; tools on the host need the same key.
@@ -26,9 +31,11 @@ services:
       - "fleet.compose"
       - "--router"
       - "--config"
-      - "/fleet/zenoh-router.json5"
+      - "/fleet/zenoh-router-acl.json5"
     volumes:
-      - "./docker/zenoh-router.json5:/fleet/zenoh-router.json5:ro"
+      - "./docker/zenoh-router-acl.json5:/fleet/zenoh-router-acl.json5:ro"
+    secrets:
+      - "credentials.txt"
     ports:
       - "127.0.0.1:7447:7447"
     healthcheck:
@@ -63,6 +70,8 @@ services:
       - "client"
       - "--connect"
       - "tcp/zenoh-router:7447"
+      - "--config"
+      - "/run/secrets/physics.json5"
     env_file:
       - "./docker/signing.env"
     depends_on:
@@ -70,6 +79,8 @@ services:
         condition: "service_healthy"
     volumes:
       - "./scenarios/case1.toml:/fleet/scenario.toml:ro"
+    secrets:
+      - "physics.json5"
     stop_signal: "SIGINT"
   uav:
     image: "uavusv-fleet:local"
@@ -98,6 +109,8 @@ services:
       - "client"
       - "--connect"
       - "tcp/zenoh-router:7447"
+      - "--config"
+      - "/run/secrets/uav.json5"
     env_file:
       - "./docker/signing.env"
     depends_on:
@@ -105,6 +118,8 @@ services:
         condition: "service_healthy"
     volumes:
       - "./scenarios/case1.toml:/fleet/scenario.toml:ro"
+    secrets:
+      - "uav.json5"
     stop_signal: "SIGINT"
   usv1:
     image: "uavusv-fleet:local"
@@ -133,6 +148,8 @@ services:
       - "client"
       - "--connect"
       - "tcp/zenoh-router:7447"
+      - "--config"
+      - "/run/secrets/usv1.json5"
     env_file:
       - "./docker/signing.env"
     depends_on:
@@ -140,6 +157,8 @@ services:
         condition: "service_healthy"
     volumes:
       - "./scenarios/case1.toml:/fleet/scenario.toml:ro"
+    secrets:
+      - "usv1.json5"
     stop_signal: "SIGINT"
   usv2:
     image: "uavusv-fleet:local"
@@ -168,6 +187,8 @@ services:
       - "client"
       - "--connect"
       - "tcp/zenoh-router:7447"
+      - "--config"
+      - "/run/secrets/usv2.json5"
     env_file:
       - "./docker/signing.env"
     depends_on:
@@ -175,6 +196,8 @@ services:
         condition: "service_healthy"
     volumes:
       - "./scenarios/case1.toml:/fleet/scenario.toml:ro"
+    secrets:
+      - "usv2.json5"
     stop_signal: "SIGINT"
   usv3:
     image: "uavusv-fleet:local"
@@ -203,6 +226,8 @@ services:
       - "client"
       - "--connect"
       - "tcp/zenoh-router:7447"
+      - "--config"
+      - "/run/secrets/usv3.json5"
     env_file:
       - "./docker/signing.env"
     depends_on:
@@ -210,6 +235,8 @@ services:
         condition: "service_healthy"
     volumes:
       - "./scenarios/case1.toml:/fleet/scenario.toml:ro"
+    secrets:
+      - "usv3.json5"
     stop_signal: "SIGINT"
   usv4:
     image: "uavusv-fleet:local"
@@ -238,6 +265,8 @@ services:
       - "client"
       - "--connect"
       - "tcp/zenoh-router:7447"
+      - "--config"
+      - "/run/secrets/usv4.json5"
     env_file:
       - "./docker/signing.env"
     depends_on:
@@ -245,6 +274,8 @@ services:
         condition: "service_healthy"
     volumes:
       - "./scenarios/case1.toml:/fleet/scenario.toml:ro"
+    secrets:
+      - "usv4.json5"
     stop_signal: "SIGINT"
   gcs:
     image: "uavusv-fleet:local"
@@ -264,6 +295,8 @@ services:
       - "client"
       - "--connect"
       - "tcp/zenoh-router:7447"
+      - "--config"
+      - "/run/secrets/gcs.json5"
     env_file:
       - "./docker/signing.env"
     depends_on:
@@ -271,4 +304,23 @@ services:
         condition: "service_healthy"
     volumes:
       - "./scenarios/case1.toml:/fleet/scenario.toml:ro"
+    secrets:
+      - "gcs.json5"
     stop_signal: "SIGINT"
+secrets:
+  credentials.txt:
+    file: "./secrets/credentials.txt"
+  physics.json5:
+    file: "./secrets/physics.json5"
+  uav.json5:
+    file: "./secrets/uav.json5"
+  usv1.json5:
+    file: "./secrets/usv1.json5"
+  usv2.json5:
+    file: "./secrets/usv2.json5"
+  usv3.json5:
+    file: "./secrets/usv3.json5"
+  usv4.json5:
+    file: "./secrets/usv4.json5"
+  gcs.json5:
+    file: "./secrets/gcs.json5"

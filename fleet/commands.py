@@ -11,6 +11,9 @@ from pathlib import Path
 from comms import cli
 from comms.network import NetworkConfigError, validate_endpoint
 from fleet.build import RunOptions
+from fleet.access_control import GCS_STATUS
+from fleet.credentials import RUN_FOLDER_NAME, client_file_name
+from fleet.credentials import add_command as add_access_control_command
 from fleet.errors import FleetError
 from fleet.link_options import add_link_arguments, link_settings, settings_scenario
 from fleet.output import prepare_folder, write_json_atomic, write_pictures, write_trajectory
@@ -41,6 +44,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     up.add_argument("--fleet-id", type=cli.fleet_id, default=None, help="fleet id in the key expressions (default: a fresh one)")
     up.add_argument("--listen", type=_listen_endpoint, default="tcp/127.0.0.1:7447", metavar="ENDPOINT",
                     help="where the fleet's Zenoh router listens, for gcs and other tools (default: %(default)s)")
+    up.add_argument("--access-control", action="store_true",
+                    help="the router admits only the fleet's users (fresh passwords in OUT/access-control) and lets "
+                         "each role put and subscribe only on its own keys (docs/security.md)")
     up.add_argument("--signing", action=argparse.BooleanOptionalAction, default=True,
                     help="MAVLink 2 signing on every link (default: on; --no-signing for tools that cannot sign)")
     up.add_argument("--signing-key-file", type=Path, default=None, metavar="FILE",
@@ -48,6 +54,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                          "else a fresh key in the run folder, removed at the end)")
     up.set_defaults(handler=cmd_up)
     add_stress_command(sub, _add_run_options, _positive_int)
+    add_access_control_command(sub)
 
 
 def _add_run_options(p: argparse.ArgumentParser, links: bool = True) -> None:
@@ -126,11 +133,13 @@ def cmd_up(args: argparse.Namespace) -> int:
     except SigningConfigError as exc:
         raise FleetError(str(exc)) from None
     print(f"fleet {fleet_id}: starting physics, {len(scenario.vehicles)} vehicles and the GCS", file=sys.stderr)
+    credentials = (f" --config {out / RUN_FOLDER_NAME / client_file_name(GCS_STATUS)}"
+                   if args.access_control else "")
     print(f"fleet {fleet_id}: router on {args.listen}; e.g. gcs status {args.scenario} --fleet-id {fleet_id} "
-          f"--mode client --connect {args.listen}", file=sys.stderr)
+          f"--mode client --connect {args.listen}{credentials}", file=sys.stderr)
     print(f"fleet {fleet_id}: {signing.describe()}", file=sys.stderr)
     result = run_distributed(args.scenario, options, args.duration, out, realtime=args.realtime, speed=args.speed,
-                             endpoint=args.listen, signing=signing)
+                             endpoint=args.listen, signing=signing, access_control=args.access_control)
     _write_run_folder(args, out, scenario, result)
     print(f"tlog:       {out / 'fleet.tlog'} ({result.metrics['tlog_frames']} frames)")
     return 0
