@@ -2,7 +2,8 @@
 
 Per vehicle: MAV_TYPE, mode, MAV_STATE, position, formation error against the
 scenario's leader at the broadcast's sim time, how long ago it was last heard,
-the link loss of its broadcasts (from their MAVLink sequence numbers), how
+the link loss of what it sends (from the MAVLink sequence numbers of every
+stream it sends under its sysid, which share one counter), how
 many frames on its heartbeat and position keys the signing policy refused,
 and what its own RADIO_STATUS says of its inbound radio links: frames lost
 there so far (the link model's losses, cuts and queue drops) and the free
@@ -28,12 +29,16 @@ from comms.modes import Mode
 from comms.runtime import ProcessBus
 from comms.signing import REASONS
 from comms.validation import MessageBounds
-from comms.wire import HeartbeatMsg, RadioStatusMsg
+from comms.signing_key import signing_key
+from comms.wire import FleetWire, HeartbeatMsg, RadioStatusMsg
 from comms.zenoh_bus import ZenohBus
 from fleet.scenario import load_scenario
 from gcs.build import leader_trajectory
 
 GCS_STATUS_SYSID = 252
+# Every stream a vehicle sends under its own sysid: its MAVLink sequence numbers run across all of them
+SEQUENCED_STREAMS = (keys.ACTUATOR, keys.POSITION, keys.TELEMETRY, keys.HEARTBEAT, keys.COMMAND_ACK,
+                     keys.MISSION_REPLY, keys.RADIO)
 EXIT_UNREACHABLE = 3
 STATES = {3: "standby", 4: "active", 5: "failsafe"}
 TYPES = {mavlink2.MAV_TYPE_QUADROTOR: "quadrotor", mavlink2.MAV_TYPE_SURFACE_BOAT: "boat"}
@@ -122,8 +127,12 @@ def run(args: argparse.Namespace) -> int:
         table.signing_key_id = proc.wire.key_id
         heartbeats = proc.bus.subscribe(keys.every_vehicle(args.fleet_id, keys.HEARTBEAT))
         radios = proc.bus.subscribe(keys.every_vehicle(args.fleet_id, keys.RADIO))
-        framed = ZenohBus(proc.session, bytes, lambda raw, key: (frame_header(raw), proc.wire.decode(raw, key)))
+        framed = ZenohBus(proc.session, bytes, lambda raw, key: proc.wire.decode(raw, key))
         positions = framed.subscribe(keys.every_vehicle(args.fleet_id, keys.POSITION))
+        # a second verifier: each has its own replay state, and these frames reach the first one too
+        sequence_wire = FleetWire(GCS_STATUS_SYSID, kinds, signing_key(args))
+        sequenced = ZenohBus(proc.session, bytes, lambda raw, key: frame_header(sequence_wire.verify(raw, key)))
+        headers = [sequenced.subscribe(keys.every_vehicle(args.fleet_id, s)) for s in SEQUENCED_STREAMS]
         started = next_draw = time.monotonic()
         live = not args.once
         try:
@@ -139,8 +148,10 @@ def run(args: argparse.Namespace) -> int:
                 for radio in radios.drain():
                     if isinstance(radio, RadioStatusMsg):
                         table.radio(radio)
-                for header, msg in positions.drain():
-                    table.loss.add(header.source_system, header.source_component, header.sequence)
+                for sub in headers:
+                    for header in sub.drain():
+                        table.loss.add(header.source_system, header.source_component, header.sequence)
+                for msg in positions.drain():
                     table.position(msg, leader.sample(msg.time_s).position_m, now)
                 table.signature_counts(proc.wire.rejections(), [proc.bus.counters(), framed.counters()])
                 if live and now >= next_draw:
@@ -149,6 +160,7 @@ def run(args: argparse.Namespace) -> int:
                     print(prefix + table.render(now), flush=True)
         finally:
             framed.close()
+            sequenced.close()
     print(table.render(time.monotonic()))
     if all(r.heard_wall_s is None for r in table.rows.values()):
         print(f"gcs: error: nothing heard from fleet {args.fleet_id!r}", file=sys.stderr)

@@ -38,6 +38,9 @@ def test_status_lists_every_vehicle_with_its_type_and_mode(fleet):
     assert rows["uav"][2] == "quadrotor" and all(rows[f"usv{i}"][2] == "boat" for i in range(1, 5))
     assert all(r[3] == "formation" and r[4] == "active" for r in rows.values())
     assert all(int(r[11]) > 0 and r[12] == "0%" for r in rows.values())  # rx lost, queue fill (no cap)
+    # the wire loses nothing on loopback (the model drops inside the receivers): sequence-number loss ~0,
+    # counted over every stream a vehicle sends (its frames share one sequence counter)
+    assert all(float(r[9].rstrip("%")) < 1.0 for r in rows.values()), done.stdout
 
 
 def test_hold_and_resume_are_acknowledged_and_show_in_status(fleet):
