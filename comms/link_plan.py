@@ -110,9 +110,6 @@ def link_name(stream: str, sender: int, receiver: int) -> str:
 _STATE_TYPES = (UsvStateMsg, UavStateMsg)
 
 
-def _arrival_order(item: tuple[float, str, int, Message]) -> tuple[float, str, int]:
-    return item[0], item[1], item[2]
-
 
 class NodeLinks:
     """The inbound links of one receiving node (``receiver`` sysid), created as messages arrive.
@@ -177,12 +174,19 @@ class NodeLinks:
         links = self.links
         outages = self.plan.outages
         size_of = self.size_of
+        receiver = self.receiver
         for msg in messages:
-            route = self._route(msg)
-            if route is None:
-                out.append(msg)
-                continue
-            stream, sender, stamp = route
+            if type(msg) is PositionBroadcast:  # most of the traffic: routed inline
+                if msg.sysid == receiver:
+                    out.append(msg)
+                    continue
+                stream, sender, stamp = "neighbour", msg.sysid, msg.time_s
+            else:
+                route = self._route(msg)
+                if route is None:
+                    out.append(msg)
+                    continue
+                stream, sender, stamp = route
             link = links.get((stream, sender)) or self._link(stream, sender)
             if link is None:
                 out.append(msg)
@@ -210,7 +214,7 @@ class NodeLinks:
                 if not link.pending:
                     self._delayed.discard(link)
         if len(arrived) > 1:
-            arrived.sort(key=_arrival_order)
+            arrived.sort()  # (arrival, link name, offer index) are unique: the messages are never compared
         out.extend(a[3] for a in arrived)
         return out
 

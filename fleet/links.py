@@ -7,13 +7,25 @@ from typing import Any
 
 from comms.link_model import SIGNATURE_LEN
 from comms.link_plan import LinkPlan, NodeLinks, merge_reports, stream_totals
-from comms.messages import Message, VehicleCommand
+from comms.messages import (
+    ActuatorCommand,
+    LeaderSetpoint,
+    Message,
+    PositionBroadcast,
+    UavStateMsg,
+    UsvStateMsg,
+    VehicleCommand,
+)
 from comms.wire import GCS_SYSID, PHYSICS_SYSID, RECORDER_SYSID, FleetWire
 from fleet.link_rates import scenario_link_plan
 from fleet.scenario import Scenario
 
 
-_RECENT_LIMIT = 512
+# Messages whose frame never loses a byte to MAVLink 2's zero truncation: the last field on the wire is
+# a constant the codec never leaves 0 (LOCAL_POSITION_NED vz = NaN; ODOMETRY child_frame_id BODY_FRD
+# before its zero extension fields; HIL_ACTUATOR_CONTROLS mode with the HIL flag; the setpoint's
+# coordinate_frame LOCAL_NED). tests/test_link_plan.py checks that this holds for random messages.
+CONSTANT_SIZE_TYPES = (PositionBroadcast, UsvStateMsg, UavStateMsg, ActuatorCommand, LeaderSetpoint)
 
 
 class FrameSizer:
@@ -22,22 +34,19 @@ class FrameSizer:
 
     def __init__(self, wire: FleetWire, signed: bool) -> None:
         self._wire = wire
-        self._size = wire.codec.frame_size
         self._extra = SIGNATURE_LEN if signed else 0
-        self._recent: dict[int, tuple[Message, int]] = {}  # id -> (message kept alive, size)
+        self._by_type: dict[type, int] = {}
 
     def __call__(self, message: Message) -> int:
-        """Sized once for every receiver of one published message (remembered by identity, briefly)."""
-        hit = self._recent.get(id(message))
-        if hit is not None and hit[0] is message:
-            return hit[1]
+        kind = type(message)
+        size = self._by_type.get(kind)
+        if size is not None:
+            return size
         if isinstance(message, VehicleCommand):
-            size = len(self._wire.encode(message)) + self._extra
-        else:
-            size = self._size(message) + self._extra
-        if len(self._recent) >= _RECENT_LIMIT:
-            self._recent.clear()
-        self._recent[id(message)] = (message, size)
+            return len(self._wire.encode(message)) + self._extra
+        size = self._wire.codec.frame_size(message) + self._extra
+        if kind in CONSTANT_SIZE_TYPES:
+            self._by_type[kind] = size
         return size
 
 

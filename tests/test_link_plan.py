@@ -10,7 +10,7 @@ import pytest
 
 from comms.link_model import Bernoulli, LatencyModel, LinkConfig, TokenBucket
 from comms.link_plan import STREAM_CLASSES, LinkPlan, NodeLinks, Outage
-from comms.messages import ActuatorCommand, LeaderSetpoint, PositionBroadcast, UsvStateMsg
+from comms.messages import ActuatorCommand, LeaderSetpoint, PositionBroadcast, UavStateMsg, UsvStateMsg
 from fleet.errors import ScenarioError
 from fleet.link_options import LinkSettings, Outage as CliOutage, add_link_arguments, link_settings, settings_scenario
 from fleet.link_rates import POSITION_FRAME_BYTES, broadcast_rate_hz, leader_rate_hz
@@ -209,3 +209,38 @@ def test_a_fitted_stream_never_puts_more_than_its_share_in_any_window(cap_bps, f
     if faster is not None and faster <= 100.0 and 8 * frame_bytes <= 0.8 * cap_bps:
         sends = [k * (every - 1) * 0.01 for k in range(int(30 / ((every - 1) * 0.01)))]
         assert max(sum(1 for s in sends if t - 1.0 < s <= t) for t in sends) * 8 * frame_bytes > 0.8 * cap_bps
+
+
+def test_the_frame_sizes_taken_as_constant_are_constant():
+    """fleet.links sizes a state, broadcast, command or setpoint once per type: every random message of
+    the type must give that frame length (no zero truncation of its last field)."""
+    import random
+
+    from comms.wire import FleetWire
+    from fleet.links import CONSTANT_SIZE_TYPES
+
+    rng = random.Random(5)
+    wire = FleetWire(254, {1: "uav", 2: "usv"})
+
+    def value() -> float:
+        return rng.choice([0.0, -0.0, 1e-30, rng.uniform(-100, 100)])
+
+    samples = {
+        PositionBroadcast: lambda: PositionBroadcast(2, rng.uniform(0, 100), value(), value(), value(), value(),
+                                                     value()),
+        UsvStateMsg: lambda: UsvStateMsg(2, rng.uniform(0, 100), value(), value(), value(), value(), value(),
+                                         value()),
+        UavStateMsg: lambda: UavStateMsg(1, rng.uniform(0, 100), (value(), value(), value()),
+                                         (value(), value(), value()), (value() / 100, value() / 100, value()),
+                                         (value(), value(), value())),
+        ActuatorCommand: lambda: ActuatorCommand(2, rng.uniform(0, 100), (value(), value())),
+        LeaderSetpoint: lambda: LeaderSetpoint(rng.uniform(0, 100), (value(), value()), (value(), value()),
+                                               (value(), value())),
+    }
+    assert set(samples) == set(CONSTANT_SIZE_TYPES)
+    for kind, make in samples.items():
+        sizes = {len(wire.encode(make())) for _ in range(300)}
+        assert len(sizes) == 1, (kind.__name__, sizes)
+    assert {len(wire.encode(ActuatorCommand(1, 1.0, (0.0, 0.0, 0.0, 0.0)))),
+            len(wire.encode(ActuatorCommand(2, 1.0, (0.0, 0.0))))} == {wire.codec.frame_size(
+                ActuatorCommand(2, 1.0, (5.0, 5.0)))}
