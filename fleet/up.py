@@ -70,9 +70,10 @@ class TickCollator:
     ``finished`` (the run is over) releases every tick whose states are in.
 
     With ``telemetry_wait_ticks`` (real time, where a vehicle that falls behind
-    skips states) a tick whose states are all in is also released once states
-    that many ticks newer have arrived; the recorder then keeps the vehicle's
-    last telemetry for it."""
+    skips states) a tick is also released once states that many ticks newer
+    have arrived, even when one of its own messages never came; the recorder
+    then keeps that vehicle's last state and telemetry for it (one missing
+    state had stalled a loaded real-time recording at tick 325 of 4001)."""
 
     sysids: set[int]
     period_s: float
@@ -101,7 +102,7 @@ class TickCollator:
             done = all(s in telemetry or self.newest_telemetry_tick.get(s, -1) > self.next_tick for s in self.sysids)
             waited = self.finished or (self.telemetry_wait_ticks is not None
                                        and self.newest_state_tick - self.next_tick >= self.telemetry_wait_ticks)
-            if not (self.sysids <= states and (done or waited)):
+            if not ((self.sysids <= states and (done or waited)) or (waited and self.telemetry_wait_ticks is not None)):
                 return out
             out.append((self.next_tick, self.pending.pop(self.next_tick)))
             self.next_tick += 1

@@ -296,8 +296,8 @@ def test_the_rogue_cannot_listen_to_another_vehicles_commands(network: Network, 
     assert own.wait(lambda items: any(p == b"to usv1 again" for _, p in items))
     if network.files is not None:
         assert eavesdrop.payloads() == set()
-    else:
-        assert b"to usv2 again" in eavesdrop.payloads()
+    else:  # two keys, two subscriptions, two callback threads: wait for it rather than assume the order
+        assert eavesdrop.wait(lambda items: any(p == b"to usv2 again" for _, p in items))
 
 
 def test_a_publisher_learns_of_its_subscribers(network: Network, scenario: Scenario) -> None:
