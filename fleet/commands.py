@@ -53,7 +53,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                     help="the fleet's key, 64 hex digits (default: $FLEET_SIGNING_KEY_FILE, $FLEET_SIGNING_KEY, "
                          "else a fresh key in the run folder, removed at the end)")
     up.set_defaults(handler=cmd_up)
-    add_stress_command(sub, _add_run_options, _positive_int)
+    add_stress_command(sub, _add_run_options, cli.positive_int)
     add_access_control_command(sub)
 
 
@@ -69,16 +69,6 @@ def _add_run_options(p: argparse.ArgumentParser, links: bool = True) -> None:
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures and the .rrd recording")
     if links:
         add_link_arguments(p)
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {text!r}")
-    return value
 
 
 def _listen_endpoint(text: str) -> str:

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import math
 from dataclasses import dataclass
 
+from comms.cli import finite_float, nonnegative_float, positive_float
 from comms.link_plan import RADIO_CLASSES, STREAM_CLASSES
 from fleet.errors import ScenarioError
 from fleet.link_schema import LinksConfig, OutageConfig, check_links
@@ -115,33 +115,9 @@ class LinkSettings:
 
 
 def probability(text: str) -> float:
-    value = _number(text)
+    value = finite_float(text)
     if not 0.0 <= value <= 1.0:
         raise argparse.ArgumentTypeError(f"a probability in [0, 1], got {text!r}")
-    return value
-
-
-def non_negative(text: str) -> float:
-    value = _number(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must not be negative, got {text!r}")
-    return value
-
-
-def positive(text: str) -> float:
-    value = _number(text)
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
-    return value
-
-
-def _number(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
     return value
 
 
@@ -166,7 +142,7 @@ def outage(text: str) -> Outage:
     parts = text.split(":")
     if len(parts) != 3:
         raise argparse.ArgumentTypeError(f"VEHICLE:START_S:DURATION_S, got {text!r}")
-    start, duration = non_negative(parts[1]), positive(parts[2])
+    start, duration = nonnegative_float(parts[1]), positive_float(parts[2])
     return Outage(parts[0], start, duration)
 
 
@@ -178,15 +154,15 @@ def add_link_arguments(p: argparse.ArgumentParser, lists: bool = False) -> None:
     if lists:
         g.add_argument("--loss", type=_list_of(probability), metavar="LIST", help="Bernoulli loss probabilities, "
                        "e.g. 0,0.1,0.2")
-        g.add_argument("--bandwidth-bps", type=_list_of(positive), metavar="LIST",
+        g.add_argument("--bandwidth-bps", type=_list_of(positive_float), metavar="LIST",
                        help="bandwidth caps in bit/s, e.g. 57600,9600,2400")
     else:
         g.add_argument("--loss", type=probability, metavar="P", help="Bernoulli loss probability")
-        g.add_argument("--bandwidth-bps", type=positive, metavar="BPS", help="bandwidth cap in bit/s (token bucket)")
+        g.add_argument("--bandwidth-bps", type=positive_float, metavar="BPS", help="bandwidth cap in bit/s (token bucket)")
     g.add_argument("--burst", type=burst, metavar="P_GB,P_BG[,LG,LB]",
                    help="Gilbert-Elliott burst loss per frame (loss in good and bad state: default 0,1)")
-    g.add_argument("--latency-ms", type=non_negative, metavar="MS", help="fixed one-way latency")
-    g.add_argument("--jitter-ms", type=non_negative, metavar="MS", help="jitter, uniform in [0, MS) (reorders)")
+    g.add_argument("--latency-ms", type=nonnegative_float, metavar="MS", help="fixed one-way latency")
+    g.add_argument("--jitter-ms", type=nonnegative_float, metavar="MS", help="jitter, uniform in [0, MS) (reorders)")
     g.add_argument("--link-streams", type=streams, default=RADIO_CLASSES, metavar="LIST",
                    help=f"stream classes the flags apply to, of {', '.join(STREAM_CLASSES)} or 'all' "
                         f"(default: {','.join(RADIO_CLASSES)})")

@@ -70,22 +70,26 @@ def _figure(rows, x_key: str, x_label: str, line_key: str, line_label: str, radi
     return fig
 
 
+# (file stem, x key, x label, line key, line label, log x axis)
+AXES = (
+    ("stress_loss", "loss", "Bernoulli loss probability per frame", "bandwidth_bps", "cap (bit/s)", False),
+    ("stress_bandwidth", "bandwidth_bps", "bandwidth cap per link (bit/s)", "loss", "loss", True),
+)
+
+
 def draw_stress_figures(rows: Sequence[dict[str, Any]], out_dir: Path, scenario: Any) -> list[Path]:
     """stress_loss.png when the sweep has several losses, stress_bandwidth.png when several caps."""
     a = scenario.avoidance
     radii = {"min_obstacle_clearance_m": a.obstacle_radius_lower_m, "min_separation_m": a.collision_radius_lower_m}
     seeds = len({r["seed"] for r in rows})
     written = []
-    if len({r["loss"] for r in rows if r["loss"] is not None}) > 1:
-        fig = _figure(rows, "loss", "Bernoulli loss probability per frame", "bandwidth_bps", "cap (bit/s)", radii,
-                      f"{scenario.name}: against loss ({seeds} seed(s), band = min-max over seeds)", log_x=False)
-        path = out_dir / "stress_loss.png"
-        fig.savefig(path)
-        written.append(path)
-    if len({r["bandwidth_bps"] for r in rows if r["bandwidth_bps"] is not None}) > 1:
-        fig = _figure(rows, "bandwidth_bps", "bandwidth cap per link (bit/s)", "loss", "loss", radii,
-                      f"{scenario.name}: against bandwidth ({seeds} seed(s), band = min-max over seeds)", log_x=True)
-        path = out_dir / "stress_bandwidth.png"
+    for stem, x_key, x_label, line_key, line_label, log_x in AXES:
+        if len({r[x_key] for r in rows if r[x_key] is not None}) < 2:
+            continue
+        against = "loss" if x_key == "loss" else "bandwidth"
+        fig = _figure(rows, x_key, x_label, line_key, line_label, radii,
+                      f"{scenario.name}: against {against} ({seeds} seed(s), band = min-max over seeds)", log_x)
+        path = out_dir / f"{stem}.png"
         fig.savefig(path)
         written.append(path)
     return written
