@@ -102,9 +102,11 @@ class TickCollator:
             done = all(s in telemetry or self.newest_telemetry_tick.get(s, -1) > self.next_tick for s in self.sysids)
             waited = self.finished or (self.telemetry_wait_ticks is not None
                                        and self.newest_state_tick - self.next_tick >= self.telemetry_wait_ticks)
-            if not ((self.sysids <= states and (done or waited)) or (waited and self.telemetry_wait_ticks is not None)):
+            # real time: a tick a state never came for is released once newer states are in (never past them)
+            partial = waited and self.telemetry_wait_ticks is not None and self.next_tick < self.newest_state_tick
+            if not ((self.sysids <= states and (done or waited)) or partial):
                 return out
-            out.append((self.next_tick, self.pending.pop(self.next_tick)))
+            out.append((self.next_tick, self.pending.pop(self.next_tick, [])))
             self.next_tick += 1
 
 

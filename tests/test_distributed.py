@@ -119,3 +119,23 @@ def test_an_impaired_lockstep_run_over_zenoh_is_the_in_memory_experiment(tmp_pat
         z, m = zenoh_run.metrics["link_streams"][stream], memory.metrics["link_streams"][stream]
         assert (z["sent"], z["lost"], z["queue_drops"]) == (m["sent"], m["lost"], m["queue_drops"]), stream
     assert 0 < zenoh_run.metrics["link_streams"]["neighbour"]["lost"]
+
+
+def test_the_real_time_collator_skips_a_tick_whose_state_never_came_and_stops_at_the_newest():
+    """Real time: tick 1 lacks usv 3's state; it is released once states 5 ticks newer are in, with what
+    it has; at the end (finished) nothing past the newest state is released."""
+    from comms.messages import ControllerTelemetry, UsvStateMsg
+    from fleet.up import TickCollator
+
+    collator = TickCollator({2, 3}, 0.01, telemetry_wait_ticks=5)
+
+    def tick(k: int, sysids: tuple[int, ...]) -> list:
+        return [m for s in sysids for m in (UsvStateMsg(s, k * 0.01, 0, 0, 0, 0, 0, 0),
+                                             ControllerTelemetry(s, k * 0.01, (0.0,), (0.0,), (0.0, 0.0)))]
+
+    collator.add(tick(0, (2, 3)) + tick(1, (2,)))
+    assert [k for k, _ in collator.ready()] == [0]
+    collator.add([m for k in range(2, 7) for m in tick(k, (2, 3))])
+    assert [k for k, _ in collator.ready()] == [1, 2, 3, 4, 5, 6]
+    collator.finished = True
+    assert collator.ready() == [] and collator.next_tick == 7
