@@ -19,7 +19,7 @@ def fleet(tmp_path_factory):
     fleet_id = f"gcs{os.getpid()}"
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     out = tmp_path_factory.mktemp("gcs")
-    launcher = start_fleet(out, fleet_id, endpoint, "--duration", "200", "--realtime", "--speed", "4",
+    launcher = start_fleet(out, fleet_id, endpoint, "--duration", "200", "--realtime", "--speed", "1",
                            "--loss", "0.1", "--link-streams", "neighbour")
     yield endpoint, fleet_id, run_key_file(out)
     launcher.send_signal(signal.SIGINT)

@@ -22,7 +22,7 @@ from comms.cli import OneLineParser
 from comms.network import NetworkConfigError, NetworkOpenError, add_network_arguments
 from comms.runtime import MAV_STATE_ACTIVE, MAV_STATE_CRITICAL, ProcessBus, add_clock_arguments
 from comms.mission_protocol import FenceReceiver
-from comms.schedule import every_ticks, is_due, tick_of
+from comms.schedule import every_ticks
 from comms.validation import MessageBounds
 from comms.wire import COMPONENT_ID, RadioStatusMsg
 from comms.zenoh_bus import ZenohSubscription
@@ -92,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
         mission = proc.bus.subscribe(keys.vehicle_key(args.fleet_id, me.sysid, keys.MISSION))
         reply_key = keys.vehicle_key(args.fleet_id, me.sysid, keys.MISSION_REPLY)
         radio_key = keys.vehicle_key(args.fleet_id, me.sysid, keys.RADIO)
-        radio_every = every_ticks(scenario.links.radio_status_rate_hz, period)
+        radio_period_s, radio_due_s = 1.0 / scenario.links.radio_status_rate_hz, None
         fence = FenceReceiver(me.sysid, COMPONENT_ID, radius_m=scenario.avoidance.obstacle_radius_lower_m,
                               fence=[tuple(o.position_m) for o in scenario.obstacles if o.appear_at_s == 0.0],
                               on_fence=lambda centres: _fence_changed(proc, node, args.fleet_id, centres))
@@ -115,9 +115,10 @@ def run(args: argparse.Namespace) -> int:
             heard = inbox.take(t)
             for key, msg in node.step(heard if links is None else links.filter(heard, t), t):
                 proc.bus.publish(key, msg)
-            if is_due(tick_of(t, period), radio_every):
+            if radio_due_s is None or t >= radio_due_s:  # by sim time: a real-time vehicle may skip ticks
                 lost, free_pct = (0, 100) if links is None else links.radio_summary()
                 proc.bus.publish(radio_key, RadioStatusMsg(me.sysid, lost, free_pct))
+                radio_due_s = t + radio_period_s - 0.5 * period
             proc.custom_mode = int(Mode.HOLD if node.failsafe else node.mode)
             proc.system_status = MAV_STATE_CRITICAL if node.failsafe else MAV_STATE_ACTIVE
     report = {"vehicle": name, "lockstep_input_misses": misses, **timing.summary(), "transport": proc.bus.totals(),
