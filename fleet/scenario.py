@@ -26,6 +26,7 @@ class TimeConfig:
     duration_s: float = positive()
     control_rate_hz: float = positive()
     physics_substeps: int = positive()
+    control_step_max_s: float = positive()
 
     @property
     def control_period_s(self) -> float:

@@ -40,6 +40,7 @@ class VehicleSetup:
     velocity_step_m_s: float
     broadcast_period_s: float
     control_period_s: float
+    control_step_max_s: float
     usv_surge_mass_kg: float
     usv_yaw_inertia_kg_m2: float
     usv_hand_point_distance_m: float
@@ -139,6 +140,7 @@ def vehicle_setup(scenario: Scenario, name: str, gains_name: str, controller: st
         velocity_step_m_s=q.neighbour_velocity_step_m_s,
         broadcast_period_s=1.0 / broadcast_rate_hz(scenario, me.sysid),
         control_period_s=scenario.time.control_period_s,
+        control_step_max_s=scenario.time.control_step_max_s,
         usv_surge_mass_kg=km.usv_surge_mass_kg,
         usv_yaw_inertia_kg_m2=km.usv_yaw_inertia_kg_m2,
         usv_hand_point_distance_m=km.usv_hand_point_distance_m,

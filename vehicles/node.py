@@ -121,6 +121,7 @@ class VehicleNode:
         t = self.last_state.time_s if now_s is None else now_s
         state = self.last_state if self.last_state.time_s == t else self.last_state._replace(time_s=t)
         dt = self.setup.control_period_s if self.last_time_s is None else t - self.last_time_s
+        dt = min(dt, self.setup.control_step_max_s)  # a vehicle that fell behind must not overstep its observers
         self.last_time_s = t
         raw, velocity_command, position, velocity = self.control(state, dt)
         if not self.armed or self.mode == Mode.STANDBY:
