@@ -22,6 +22,7 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/bench_inmemory.py
 	$(PY) benchmarks/bench_distributed.py
+	$(PY) benchmarks/bench_links.py
 
 clean:
 	rm -rf $(VENV) runs
