@@ -74,3 +74,15 @@ def test_a_run_that_cannot_finish_is_recorded_as_failed_and_unsafe(tmp_path):
     record = run_one(job, StressRun(0, LinkSettings(loss=0.1), 0))
     assert record["loss"] == 0.1 and "ScenarioError" in record["error"]
     assert unsafe(record, load_scenario(CASE1)) == [f"run failed: {record['error']}"]
+
+
+@pytest.mark.slow
+def test_a_sweep_over_zenoh_runs_each_setting_as_a_fleet_of_processes(tmp_path):
+    """--transport zenoh: each run is `fleet up` (its own router on a free port), two at a time."""
+    out = tmp_path / "zenoh"
+    done = _stress("--transport", "zenoh", "--loss", "0,0.2", "--duration", "2", "--jobs", "2", "--no-figures",
+                   "--out", str(out), timeout_s=240.0)
+    assert done.returncode == 0, done.stderr
+    runs = json.loads((out / "stress.json").read_text())["runs"]
+    assert [r["transport"] for r in runs] == ["zenoh", "zenoh"] and not any(r.get("error") for r in runs)
+    assert runs[0]["link_streams"]["neighbour"]["lost"] == 0 < runs[1]["link_streams"]["neighbour"]["lost"]
