@@ -272,9 +272,7 @@ class Link:
         lat = config.latency
         # no cap and no delay: a frame that is not lost arrives when offered, in offer order
         self._direct = bucket is None and lat.latency_s == 0.0 and lat.jitter_s == 0.0
-        self._arrived: list[tuple[float, int, Any]] = []  # the direct path's (arrival, bits, payload)
         self._bernoulli_p = config.loss.loss_probability if isinstance(config.loss, Bernoulli) else None
-        self._rate_window_s = config.rate_window_s
 
     # -- time ----------------------------------------------------------------------------------------
 
@@ -384,22 +382,14 @@ class Link:
                 self._queue.popleft()  # the oldest waiting frame (the new one itself when the limit is 0)
                 self.counters.queue_drops += 1
 
-    def offer_size(self, size_bytes: int, payload: Any, now_s: float) -> None:
-        """:meth:`offer` of a frame of ``size_bytes`` (an int > 0, not checked), fast when the
-        link neither caps nor delays; the same draws and counts as :meth:`offer`."""
-        if not self._direct:
-            self.offer(size_bytes, payload, now_s)
-        elif self.pass_through(size_bytes, now_s, delivered=False):
-            self._arrived.append((now_s, 8 * size_bytes, payload))
-
     @property
     def direct(self) -> bool:
         """True when the link neither caps nor delays: a frame is lost or arrives when offered."""
         return self._direct
 
-    def pass_through(self, size_bytes: int, now_s: float, delivered: bool = True) -> bool:
-        """A direct link's offer and, unless lost, its arrival at ``now_s`` in one step (counted as
-        delivered, or with ``delivered=False`` left for :meth:`arrivals_until`); True when it arrives."""
+    def pass_through(self, size_bytes: int, now_s: float) -> bool:
+        """A direct link's offer and, unless lost, its delivery at ``now_s`` in one step (the same
+        draws and counts as :meth:`offer` then :meth:`deliver_until`); True when it arrives."""
         clock = self._clock_s
         if clock is None:
             self._start_s = now_s
@@ -414,38 +404,18 @@ class Link:
             c.lost += 1
             return False
         bits = 8 * size_bytes
-        c.departed += 1
-        c.bits_departed += bits
-        if delivered:
-            c.delivered += 1
-            c.bits_delivered += bits
-        window = self._window
-        window.append((now_s, bits))
-        self._window_bits += bits
-        horizon = now_s - self._rate_window_s
-        while window[0][0] <= horizon:
-            self._window_bits -= window.popleft()[1]
-        if self._window_bits > self._peak_bits:
-            self._peak_bits = self._window_bits
+        self._count_departure(now_s, bits)
+        c.delivered += 1
+        c.bits_delivered += bits
         return True
 
-    def arrivals_until(self, now_s: float) -> list[tuple[float, Any]]:
-        """(arrival time, payload) of every frame arrived by ``now_s`` and not yet returned, in arrival order."""
-        if self._arrived:
-            if self._clock_s is not None and now_s < self._clock_s:
-                self._tick(now_s)  # raises
-            self._clock_s = now_s
-            arrived, self._arrived = self._arrived, []
-            c = self.counters
-            c.delivered += len(arrived)
-            c.bits_delivered += sum(a[1] for a in arrived)
-            return [(a[0], a[2]) for a in arrived]
-        return [(d.arrival_s, d.payload) for d in self.deliver_timed_until(now_s)]
+    def refuse(self) -> None:
+        """Count a frame offered and lost outside the loss model (a cut link); draws nothing."""
+        self.counters.offered += 1
+        self.counters.lost += 1
 
     def deliver_timed_until(self, now_s: float) -> list[Delivery]:
         """Every frame arrived by ``now_s`` (inclusive) and not yet returned, in arrival order."""
-        if self._arrived:
-            return [Delivery(a, a, a, p) for a, p in self.arrivals_until(now_s)]
         self._tick(now_s)
         out: list[Delivery] = []
         heap, c = self._in_flight, self.counters
@@ -477,7 +447,7 @@ class Link:
     @property
     def pending(self) -> bool:
         """True while a frame is queued or in flight."""
-        return bool(self._arrived or self._in_flight or self._queue)
+        return bool(self._in_flight or self._queue)
 
     @property
     def queued(self) -> int:
@@ -485,7 +455,7 @@ class Link:
 
     @property
     def in_flight(self) -> int:
-        return len(self._in_flight) + len(self._arrived)
+        return len(self._in_flight)
 
     @property
     def bps_mean(self) -> float:

@@ -131,9 +131,8 @@ class NodeLinks:
         self._delayed: set[Link] = set()  # links with frames queued or in flight
 
     def _route(self, msg: Message) -> tuple[str, int, float | None] | None:
-        """(class, sender, stamp) of ``msg``, or None when it crosses no impaired link."""
-        if isinstance(msg, PositionBroadcast):
-            return None if msg.sysid == self.receiver else ("neighbour", msg.sysid, msg.time_s)
+        """(class, sender, stamp) of any message but a broadcast (routed in :meth:`filter`), or None
+        when it crosses no impaired link."""
         if isinstance(msg, _STATE_TYPES):
             return "state", self.physics_sysid, msg.time_s
         if isinstance(msg, ActuatorCommand):
@@ -176,7 +175,7 @@ class NodeLinks:
         size_of = self.size_of
         receiver = self.receiver
         for msg in messages:
-            if type(msg) is PositionBroadcast:  # most of the traffic: routed inline
+            if isinstance(msg, PositionBroadcast):  # most of the traffic: routed inline
                 if msg.sysid == receiver:
                     out.append(msg)
                     continue
@@ -197,20 +196,19 @@ class NodeLinks:
                 sent_s = clock  # stamped before the link's clock (late over the network): offered now
             if outages and self._is_cut(stream, sender, sent_s):
                 self.cut[(stream, sender)] = self.cut.get((stream, sender), 0) + 1
-                link.counters.offered += 1
-                link.counters.lost += 1
+                link.refuse()
                 continue
             if link.direct:  # arrives now or never: no queue, no flight
                 if link.pass_through(size_of(msg), sent_s):
                     arrived.append((sent_s, link.name, link.counters.offered, msg))
             else:
-                link.offer_size(size_of(msg), msg, sent_s)
+                link.offer(size_of(msg), msg, sent_s)
                 self._delayed.add(link)
         if self._delayed:
             for link in list(self._delayed):
                 name = link.name
-                for i, (arrival_s, payload) in enumerate(link.arrivals_until(now_s)):
-                    arrived.append((arrival_s, name, i, payload))
+                for i, d in enumerate(link.deliver_timed_until(now_s)):
+                    arrived.append((d.arrival_s, name, i, d.payload))
                 if not link.pending:
                     self._delayed.discard(link)
         if len(arrived) > 1:

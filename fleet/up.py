@@ -41,7 +41,8 @@ from fleet.errors import FleetError
 from fleet.fleet_signing import FleetKey, fleet_key, signing_metrics
 from fleet.run import RunResult, run_metrics, scenario_constants
 from fleet.link_options import settings_scenario
-from fleet.links import fleet_links, links_report
+from fleet.link_rates import scenario_link_plan
+from fleet.links import links_report
 from fleet.scenario import load_scenario
 from fleet.topology import fleet_processes
 from gcs.recorder import RecordedVehicle, Recorder
@@ -224,7 +225,7 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
         raise FleetError(f"recorded {collator.next_tick} of {last_tick + 1} ticks; physics said: {children[0].stdout}")
     physics_counters = json.loads(children[0].stdout.strip().splitlines()[-1])
     vehicle_reports = _vehicle_reports(children[1:-1])
-    links_enabled = fleet_links(scenario, options.seed, options.signing) is not None
+    links_enabled = scenario_link_plan(scenario, options.seed).enabled
     traj = recorder.arrays()
     traj.update(scenario_constants(scenario))
     traj["obstacles_xy_m"] = np.array(list(obstacle_since), dtype=float).reshape(-1, 2)
