@@ -19,6 +19,7 @@ from comms.link_model import SIGNATURE_LEN
 from comms.link_plan import LinkPlan
 from comms.mavlink_codec import MavlinkCodec
 from comms.messages import LeaderSetpoint, PositionBroadcast
+from comms.schedule import every_ticks
 from comms.wire import COMPONENT_ID, GCS_SYSID
 from fleet.link_schema import link_plan
 from fleet.scenario import Scenario
@@ -37,15 +38,14 @@ def fitted_rate_hz(nominal_hz: float, cap_bps: float | None, frame_bytes: int, b
     """The nominal rate, or under a cap the fastest whole-tick rate whose frames in any window of
     ``window_s`` (the window of ``bps_peak``, half open) fit ``budget_share`` of the cap: up to
     ``ceil(W / period)`` frames fall in one, not just ``W / period``."""
-    every = max(1, round(1.0 / (nominal_hz * control_period_s)))
     if cap_bps is None or budget_share <= 0.0:
         return nominal_hz
+    nominal_every = every_ticks(nominal_hz, control_period_s)
     bits, budget_bits = 8 * frame_bytes, budget_share * cap_bps * window_s
-    every = max(every, math.ceil(bits / (budget_share * cap_bps * control_period_s) - 1e-9))  # the mean
+    every = max(nominal_every, math.ceil(bits / (budget_share * cap_bps * control_period_s) - 1e-9))  # the mean
     frames_per_window = max(1, math.floor(budget_bits / bits))
     while math.ceil(window_s / (every * control_period_s) - 1e-9) > frames_per_window:
         every += 1  # at most W / dt steps: then one frame per window
-    nominal_every = max(1, round(1.0 / (nominal_hz * control_period_s)))
     return nominal_hz if every == nominal_every else 1.0 / (every * control_period_s)
 
 
