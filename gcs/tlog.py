@@ -2,7 +2,12 @@
 
 Each record is the wall-clock time in microseconds since the Unix epoch as a
 big-endian uint64, followed by the raw frame; pymavlink's ``mavutil`` and
-``mavlogdump.py`` read it. Records are flushed as they are written.
+``mavlogdump.py`` read it.
+
+Each record goes to the OS in one ``write`` as it is written (flushed, not
+fsynced), so a recorder killed with SIGKILL leaves every record it had written,
+each one whole (tests/test_faults.py); what the kill loses is what had not
+reached ``write`` yet. A power failure may lose what the OS had not yet put on disk.
 """
 
 from __future__ import annotations
