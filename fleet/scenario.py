@@ -171,12 +171,13 @@ class UavMissionConfig:
 
 @dataclass(frozen=True, slots=True)
 class FailsafeConfig:
-    """What a vehicle does when its links go quiet (sim time)."""
+    """What a vehicle does when its links go quiet (sim time; the physics' timeout: wall time)."""
 
     leader_timeout_s: float = positive()
     neighbour_timeout_s: float = positive()
     hold_gain_per_s: float = positive()
     hold_speed_max_m_s: float = positive()
+    physics_timeout_s: float = positive()
 
 
 @dataclass(frozen=True, slots=True)

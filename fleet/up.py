@@ -111,6 +111,16 @@ def physics_done(children: list[Child]) -> bool:
     return children[0].process is not None and children[0].process.poll() is not None
 
 
+def exit_description(returncode: int) -> str:
+    """'exited with code 2', 'was killed by SIGKILL' (Popen gives -N for a process ended by signal N)."""
+    if returncode >= 0:
+        return f"exited with code {returncode}"
+    try:
+        return f"was killed by {signal.Signals(-returncode).name}"
+    except ValueError:
+        return f"was killed by signal {-returncode}"
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -194,6 +204,8 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
             now = time.monotonic()
             if grace_deadline is None and any(c.process.poll() is not None for c in children):
                 grace_deadline = now + GRACE_S  # a child has ended: what is in flight may still arrive
+                if children[0].process.returncode not in (None, 0):
+                    grace_deadline += scenario.failsafe.physics_timeout_s  # time for the vehicles to notice
             if grace_deadline is not None and physics_done(children) and collator.telemetry_wait_ticks is not None:
                 collator.finished = True  # real time: nothing newer will come to wait for
             if (grace_deadline is not None and now > grace_deadline) or now - started > timeout_s:
@@ -215,7 +227,12 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
         raise KeyboardInterrupt
     failed = [c for c in children if c.process.returncode not in (0, -signal.SIGINT, 130)]
     if failed:
-        details = "; ".join(f"{c.name} exited {c.process.returncode}: {c.stderr.strip()[-300:]}" for c in failed)
+        details = "; ".join(f"{c.name} {exit_description(c.process.returncode)}"
+                            + (f": {c.stderr.strip()[-300:]}" if c.stderr.strip() else "") for c in failed)
+        if children[0] in failed:
+            noticed = [n for n, r in _vehicle_reports(children[1:-1]).items() if r.get("physics_outages")]
+            details += (f"; the run had recorded sim time {collator.next_tick * scenario.time.control_period_s:g}"
+                        f" s of {duration_s:g} s; vehicles that reported it lost: {', '.join(noticed) or 'none'}")
         raise FleetError(f"fleet process failed: {details}")
     if collator.next_tick <= last_tick:
         raise FleetError(f"recorded {collator.next_tick} of {last_tick + 1} ticks; physics said: {children[0].stdout}")

@@ -110,3 +110,19 @@ def test_vehicle_answers_mode_and_arm_commands_with_an_ack(scenario):
     assert ack(31000, (0.0,) * 7)[0] == 3  # unsupported
     other = node.step([VehicleCommand(2, 176, (1.0, 2.0, 0, 0, 0, 0, 0), 255)])
     assert other == [] and node.mode == Mode.FORMATION  # addressed to another vehicle: ignored
+
+
+def test_physics_watch_counts_one_outage_per_silence_and_only_after_the_first_state():
+    """No state yet: nothing is lost (the physics waits for every HEARTBEAT first). Then a silence longer than
+    the timeout is one outage, found once, and a state ends it."""
+    from vehicles.physics_watch import PhysicsWatch
+
+    watch = PhysicsWatch(2.0)
+    assert not watch.check(100.0)
+    watch.state_seen(100.0)
+    assert not watch.check(102.0) and not watch.lost  # exactly the timeout: still waiting
+    assert watch.check(102.5) and watch.lost and not watch.check(103.0)
+    watch.state_seen(104.0)
+    assert not watch.lost and watch.check(106.1)
+    report = watch.report()
+    assert report["physics_outages"] == 2 and report["physics_lost_detected_after_s"] == pytest.approx([2.5, 2.1])

@@ -17,6 +17,9 @@ import pytest
 from helpers import CASE1, ROOT
 from pymavlink import mavutil
 
+from comms.modes import Mode
+from comms.wire import PHYSICS_SYSID
+from fleet.scenario import load_scenario
 from fleet.up import free_port
 
 pytestmark = pytest.mark.slow
@@ -48,6 +51,18 @@ def wait_for(condition, timeout_s: float, what: str, every_s: float = 0.1) -> No
     while not condition():
         assert time.monotonic() < deadline, f"timed out after {timeout_s} s waiting for {what}"
         time.sleep(every_s)  # polling files another process writes, bounded by the deadline
+
+
+def children_of(pid: int) -> dict[str, int]:
+    """The launcher's children by fleet name (physics, gcs, or the vehicle's name), from /proc."""
+    out = {}
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        for child in (task / "children").read_text().split():
+            argv = Path(f"/proc/{child}/cmdline").read_bytes().split(b"\0")
+            module = argv[argv.index(b"-m") + 1].decode()
+            name = argv[argv.index(b"--vehicle") + 1].decode() if module == "vehicles" else module
+            out["physics" if module == "sim" else name] = int(child)
+    return out
 
 
 def launch(out: Path, *flags: str) -> subprocess.Popen:
@@ -111,3 +126,38 @@ def test_metrics_json_killed_mid_write_is_the_previous_complete_file(tmp_path, w
         writer.communicate(timeout=30)
     data = json.loads(path.read_text())
     assert data["n"] >= done[-1] and data["samples"][-1] == 19999
+
+
+def test_a_killed_physics_is_noticed_by_every_vehicle_and_reported_by_the_launcher(tmp_path):
+    """SIGKILL to the physics of a real-time run: within physics_timeout_s (2 s of wall time) without a state
+    plus one loop (0.2 s) every vehicle's HEARTBEAT says CRITICAL and HOLD (read back from the tlog), and
+    the launcher ends with exit code 2 naming the physics, the signal, the sim time reached and the vehicles
+    that noticed."""
+    scenario = load_scenario(ROOT / CASE1)
+    timeout_s = scenario.failsafe.physics_timeout_s
+    launcher = launch(tmp_path, "--duration", "60", "--realtime", "--speed", "2")
+    tlog = tmp_path / "fleet.tlog"
+    try:
+        wait_for(lambda: launcher.poll() is None and tlog.exists() and tlog_records(tlog)[0] > 3000, 90,
+                 "3000 frames in the tlog")
+        os.kill(children_of(launcher.pid)["physics"], signal.SIGKILL)
+        _, stderr = launcher.communicate(timeout=60)
+    finally:
+        if launcher.poll() is None:
+            os.killpg(launcher.pid, signal.SIGKILL)
+            launcher.communicate(timeout=30)
+    assert launcher.returncode == 2, stderr
+    assert "physics was killed by SIGKILL" in stderr
+    assert "vehicles that reported it lost: uav, usv1, usv2, usv3, usv4" in stderr, stderr
+    log = mavutil.mavlink_connection(str(tlog))
+    physics_last_s, critical_since_s = 0.0, {}
+    while (msg := log.recv_match()) is not None:
+        source = msg.get_srcSystem()
+        if source == PHYSICS_SYSID:
+            physics_last_s = msg._timestamp
+        elif (msg.get_type() == "HEARTBEAT" and msg.system_status == mavutil.mavlink.MAV_STATE_CRITICAL
+              and msg.custom_mode == int(Mode.HOLD) and msg._timestamp > physics_last_s):
+            critical_since_s.setdefault(source, msg._timestamp)
+    assert set(critical_since_s) == {v.sysid for v in scenario.vehicles}
+    delays = [t - physics_last_s for t in critical_since_s.values()]
+    assert all(timeout_s < d < timeout_s + 1.0 for d in delays), delays

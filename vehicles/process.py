@@ -35,6 +35,7 @@ from vehicles.build import build_vehicle
 from comms.messages import ObstacleSet
 from vehicles.lockstep import LockstepInbox
 from vehicles.node import VehicleNode
+from vehicles.physics_watch import PhysicsWatch
 from comms.modes import Mode
 from vehicles.velocity_loop import CONTROLLERS
 
@@ -85,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
     node.warm_up()
     misses = 0
     timing = ControlTiming(period, args.speed if args.realtime else None)
+    physics = PhysicsWatch(scenario.failsafe.physics_timeout_s)
     with ProcessBus(args, args.fleet_id, me.sysid, kinds, MAV_TYPES[me.kind],
                     MessageBounds.from_config(scenario.plausibility)) as proc:
         subs = {keys.parse_key(k)[2]: proc.bus.subscribe(k) for k in node.subscriptions(args.fleet_id)}
@@ -108,7 +110,11 @@ def run(args: argparse.Namespace) -> int:
                 inbox.add(sub.drain())
             t = inbox.next_state_time(newest=args.realtime)
             if t is None:
+                if physics.check(time.monotonic()):
+                    proc.custom_mode, proc.system_status = int(Mode.HOLD), MAV_STATE_CRITICAL
+                    proc.heartbeat(force=True)
                 continue
+            physics.state_seen(time.monotonic())
             if not args.realtime and not _wait_complete(inbox, subs, t, args.deadline_ms / 1000.0):
                 misses += 1
             timing.record(t, time.perf_counter())
@@ -121,7 +127,7 @@ def run(args: argparse.Namespace) -> int:
             proc.custom_mode = int(Mode.HOLD if node.failsafe else node.mode)
             proc.system_status = MAV_STATE_CRITICAL if node.failsafe else MAV_STATE_ACTIVE
     report = {"vehicle": name, "lockstep_input_misses": misses, **timing.summary(), "transport": proc.bus.totals(),
-              "signing": proc.signing_report()}
+              "signing": proc.signing_report(), **physics.report()}
     if links is not None:
         report["links"] = links.report()
     print(json.dumps(report), flush=True)
