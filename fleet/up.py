@@ -4,7 +4,10 @@ The launcher opens the fleet's Zenoh router (in this process: nothing to
 install), starts the physics, one process per vehicle and the GCS mission as
 clients of it, records every state and telemetry frame into the same run
 folder as ``fleet run`` plus ``fleet.tlog``, and stops every child when the
-physics finishes, on Ctrl-C or on SIGTERM. With signing on (the default) every
+physics finishes, on Ctrl-C or on SIGTERM. A vehicle or the GCS killed by a
+signal mid-run is an outage, recorded in the metrics: the run goes on without
+it, and a replacement may join (docs/security.md#faults); a child that exits on
+its own, or the physics ending early, ends the run with a FleetError. With signing on (the default) every
 process signs with the run's key (fleet.fleet_signing) and the launcher checks
 every frame it hears: the tlog and the records hold only frames that pass.
 """
@@ -183,6 +186,7 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
                                              env={**os.environ, "PYTHONUNBUFFERED": "1", **signing.child_env})
         started = time.monotonic()
         grace_deadline = None
+        outages: dict[str, dict] = {}
         while collator.next_tick <= last_tick and not stop.is_set():
             raw.wait(lambda pending: len(pending) > 0, 0.2)
             for key, payload in raw.drain():
@@ -202,7 +206,13 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
             for tick, msgs in collator.ready():
                 recorder.sample(tick * scenario.time.control_period_s, msgs)
             now = time.monotonic()
-            if grace_deadline is None and any(c.process.poll() is not None for c in children):
+            for c in children[1:]:
+                if c.name not in outages and c.process.poll() is not None and c.process.returncode < 0:
+                    outages[c.name] = {"process": c.name, "ended_by": exit_description(c.process.returncode),
+                                       "sim_time_s": collator.next_tick * scenario.time.control_period_s,
+                                       "launcher_wall_s": now - started}
+            if grace_deadline is None and any(c.process.poll() is not None and c.name not in outages
+                                              for c in children):
                 grace_deadline = now + GRACE_S  # a child has ended: what is in flight may still arrive
                 if children[0].process.returncode not in (None, 0):
                     grace_deadline += scenario.failsafe.physics_timeout_s  # time for the vehicles to notice
@@ -225,7 +235,7 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
         session.close()
     if stop.is_set():
         raise KeyboardInterrupt
-    failed = [c for c in children if c.process.returncode not in (0, -signal.SIGINT, 130)]
+    failed = [c for c in children if c.name not in outages and c.process.returncode not in (0, -signal.SIGINT, 130)]
     if failed:
         details = "; ".join(f"{c.name} {exit_description(c.process.returncode)}"
                             + (f": {c.stderr.strip()[-300:]}" if c.stderr.strip() else "") for c in failed)
@@ -248,7 +258,7 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
                    lockstep_deadline_misses=physics_counters["lockstep_deadline_misses"],
                    launcher_wall_time_s=wall_s, physics_transport=physics_counters["transport"],
                    tlog_frames=tlog.frames if tlog is not None else None,
-                   vehicles=vehicle_reports,
+                   vehicles=vehicle_reports, process_outages=list(outages.values()),
                    frames_by_source=frames.links(metrics["sim_time_s"]),
                    signing=signing_metrics(signing, wire.rejections(), {
                        "physics": physics_counters.get("signing", {}),

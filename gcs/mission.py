@@ -4,7 +4,9 @@ The GCS follows the physics clock from one vehicle's states (as a ground
 station follows telemetry) and, for every tick in order, publishes what the
 in-memory ground station would: the setpoint on each leader tick and the fence
 on the first; a buoy the scenario injects later (``appear_at_s``) it uploads to
-every vehicle with the fence mission protocol.
+every vehicle with the fence mission protocol. A GCS that joins a running
+fleet (one that replaces a GCS that died) starts at the tick it first sees and
+uploads the scenario's fence as of that tick (an operator's buoys are not in it).
 """
 
 from __future__ import annotations
@@ -86,6 +88,8 @@ def start(args: argparse.Namespace) -> int:
             states.wait(lambda pending: len(pending) > 0, IDLE_WAIT_S)
             newest = max((tick_of(m.time_s, period) for m in states.drain()
                           if isinstance(m, (UsvStateMsg, UavStateMsg))), default=-1)
+            if next_tick == 0 and newest > 0:
+                next_tick = newest  # joined a running fleet (a GCS replaced): the past setpoints are of no use
             while next_tick <= newest:
                 for key, msg in gcs.step(next_tick * period):
                     if isinstance(msg, ObstacleSet) and next_tick > 0:

@@ -14,11 +14,12 @@ import time
 from pathlib import Path
 
 import pytest
-from helpers import CASE1, ROOT
+from helpers import CASE1, ROOT, run_key_file
 from pymavlink import mavutil
 
 from comms.modes import Mode
-from comms.wire import PHYSICS_SYSID
+from comms.signing_key import ENV_KEY, ENV_KEY_FILE
+from comms.wire import GCS_SYSID, PHYSICS_SYSID
 from fleet.scenario import load_scenario
 from fleet.up import free_port
 
@@ -45,6 +46,46 @@ def tlog_records(path: Path) -> tuple[int, int]:
     return records, len(data) - offset
 
 
+class TlogFollower:
+    """Reads a growing tlog as the launcher writes it: each sender's last frame and every HEARTBEAT
+    (wall stamp, sysid, custom_mode, system_status). The launcher checked each frame's signature before writing it."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.offset = 0
+        self.last_frame_s: dict[int, float] = {}
+        self.heartbeats: list[tuple[float, int, int, int]] = []
+
+    def poll(self) -> int:
+        """Read what was added; return how many bytes have been read in all."""
+        if not self.path.exists():
+            return 0
+        with self.path.open("rb") as fh:
+            fh.seek(self.offset)
+            data = fh.read()
+        at = 0
+        while at + STAMP_BYTES + 10 <= len(data):
+            frame = at + STAMP_BYTES
+            size = 10 + data[frame + 1] + 2 + (13 if data[frame + 2] & SIGNED else 0)
+            if frame + size > len(data):
+                break
+            stamp_s = int.from_bytes(data[at:frame], "big") / 1e6
+            sysid = data[frame + 5]
+            self.last_frame_s[sysid] = stamp_s
+            if int.from_bytes(data[frame + 7:frame + 10], "little") == 0:  # HEARTBEAT, its payload zero-trimmed
+                payload = data[frame + 10:frame + 10 + data[frame + 1]].ljust(9, b"\0")
+                self.heartbeats.append((stamp_s, sysid, int.from_bytes(payload[:4], "little"), payload[7]))
+            at = frame + size
+        self.offset += at
+        return self.offset
+
+    def first_heartbeat(self, sysid: int, after_s: float, mode: Mode, status: int) -> float | None:
+        """The stamp of ``sysid``'s first HEARTBEAT after ``after_s`` with that mode and state, if any yet."""
+        self.poll()
+        return next((t for t, s, m, st in self.heartbeats if s == sysid and t > after_s and m == int(mode)
+                     and st == status), None)
+
+
 def wait_for(condition, timeout_s: float, what: str, every_s: float = 0.1) -> None:
     """Poll ``condition`` until it holds; fail naming ``what`` after ``timeout_s``."""
     deadline = time.monotonic() + timeout_s
@@ -63,6 +104,26 @@ def children_of(pid: int) -> dict[str, int]:
             name = argv[argv.index(b"--vehicle") + 1].decode() if module == "vehicles" else module
             out["physics" if module == "sim" else name] = int(child)
     return out
+
+
+def cmdline(pid: int) -> list[str]:
+    return [a.decode() for a in Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0") if a]
+
+
+def start_replacement(argv: list[str], out: Path) -> subprocess.Popen:
+    """The same command as a process the launcher started, with the run's signing key from its folder."""
+    env = {k: v for k, v in os.environ.items() if k not in (ENV_KEY, ENV_KEY_FILE)}
+    return subprocess.Popen(argv, cwd=ROOT, env={**env, ENV_KEY_FILE: str(run_key_file(out))},
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def stop(process: subprocess.Popen | None) -> str:
+    """SIGINT, then its output (its closing JSON line)."""
+    if process is None:
+        return ""
+    if process.poll() is None:
+        process.send_signal(signal.SIGINT)
+    return process.communicate(timeout=30)[0]
 
 
 def launch(out: Path, *flags: str) -> subprocess.Popen:
@@ -161,3 +222,42 @@ def test_a_killed_physics_is_noticed_by_every_vehicle_and_reported_by_the_launch
     assert set(critical_since_s) == {v.sysid for v in scenario.vehicles}
     delays = [t - physics_last_s for t in critical_since_s.values()]
     assert all(timeout_s < d < timeout_s + 1.0 for d in delays), delays
+
+
+ACTIVE, CRITICAL = mavutil.mavlink.MAV_STATE_ACTIVE, mavutil.mavlink.MAV_STATE_CRITICAL
+
+
+def test_a_killed_gcs_leaves_the_uav_holding_and_a_new_gcs_takes_over(tmp_path):
+    """SIGKILL to the GCS of a real-time run (speed 2): the UAV extrapolates the leader for leader_timeout_s
+    (2 s sim = 1 s wall), then its HEARTBEAT (1 Hz) says CRITICAL/HOLD; a new `gcs mission start` with the
+    run's key brings it back to ACTIVE/FORMATION, and the run completes with the outage in metrics.json."""
+    scenario = load_scenario(ROOT / CASE1)
+    uav = next(v.sysid for v in scenario.vehicles if v.kind == "uav")
+    wall_timeout_s = scenario.failsafe.leader_timeout_s / 2
+    launcher = launch(tmp_path, "--duration", "40", "--realtime", "--speed", "2")
+    follow = TlogFollower(tmp_path / "fleet.tlog")
+    replacement = None
+    try:
+        wait_for(lambda: launcher.poll() is None and follow.poll() > 200_000, 90,
+                 "the fleet to run")
+        gcs_pid = children_of(launcher.pid)["gcs"]
+        argv = cmdline(gcs_pid)
+        os.kill(gcs_pid, signal.SIGKILL)
+        wait_for(lambda: follow.first_heartbeat(uav, follow.last_frame_s[GCS_SYSID], Mode.HOLD, CRITICAL), 30,
+                 "the UAV to hold")
+        last_setpoint_s = follow.last_frame_s[GCS_SYSID]
+        held_s = follow.first_heartbeat(uav, last_setpoint_s, Mode.HOLD, CRITICAL)
+        replacement = start_replacement(argv, tmp_path)
+        wait_for(lambda: follow.first_heartbeat(uav, held_s, Mode.FORMATION, ACTIVE)
+                 and follow.last_frame_s[GCS_SYSID] > held_s, 60, "the UAV to rejoin the new GCS's leader")
+        _, stderr = launcher.communicate(timeout=120)
+    finally:
+        stop(replacement)
+        if launcher.poll() is None:
+            os.killpg(launcher.pid, signal.SIGKILL)
+            launcher.communicate(timeout=30)
+    assert launcher.returncode == 0, stderr
+    assert wall_timeout_s < held_s - last_setpoint_s < wall_timeout_s + 1.5  # + one heartbeat period and slack
+    outages = json.loads((tmp_path / "metrics.json").read_text())["process_outages"]
+    assert [(o["process"], o["ended_by"]) for o in outages] == [("gcs", "was killed by SIGKILL")]
+    assert 0 < outages[0]["sim_time_s"] < 40
