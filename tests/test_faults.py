@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from helpers import CASE1, ROOT, run_key_file
 from pymavlink import mavutil
@@ -20,6 +21,8 @@ from pymavlink import mavutil
 from comms.modes import Mode
 from comms.signing_key import ENV_KEY, ENV_KEY_FILE
 from comms.wire import GCS_SYSID, PHYSICS_SYSID
+from fleet.build import RunOptions
+from fleet.run import run_in_memory
 from fleet.scenario import load_scenario
 from fleet.up import free_port
 
@@ -28,6 +31,7 @@ pytestmark = pytest.mark.slow
 MAGIC_V2 = 0xFD
 SIGNED = 0x01
 STAMP_BYTES = 8
+STAMP_LAG_S = 0.5  # how much later than its sender the launcher may stamp a frame in the tlog (a loaded machine)
 
 
 def tlog_records(path: Path) -> tuple[int, int]:
@@ -100,10 +104,18 @@ def children_of(pid: int) -> dict[str, int]:
     for task in Path(f"/proc/{pid}/task").iterdir():
         for child in (task / "children").read_text().split():
             argv = Path(f"/proc/{child}/cmdline").read_bytes().split(b"\0")
+            if b"-m" not in argv:
+                continue  # ended, not yet reaped
             module = argv[argv.index(b"-m") + 1].decode()
             name = argv[argv.index(b"--vehicle") + 1].decode() if module == "vehicles" else module
             out["physics" if module == "sim" else name] = int(child)
     return out
+
+
+def running(launcher: subprocess.Popen) -> bool:
+    """True while the launcher runs; fails the test, with its output, once it has ended."""
+    assert launcher.poll() is None, f"the run ended first (exit {launcher.returncode}): {launcher.stderr.read()[-600:]}"
+    return True
 
 
 def cmdline(pid: int) -> list[str]:
@@ -221,10 +233,14 @@ def test_a_killed_physics_is_noticed_by_every_vehicle_and_reported_by_the_launch
             critical_since_s.setdefault(source, msg._timestamp)
     assert set(critical_since_s) == {v.sysid for v in scenario.vehicles}
     delays = [t - physics_last_s for t in critical_since_s.values()]
-    assert all(timeout_s < d < timeout_s + 1.0 for d in delays), delays
+    # tlog stamps are the launcher's receive times, which lag a sender by up to one loop (0.2 s) and more under load
+    assert all(timeout_s - STAMP_LAG_S < d < timeout_s + 1.0 for d in delays), delays
 
 
 ACTIVE, CRITICAL = mavutil.mavlink.MAV_STATE_ACTIVE, mavutil.mavlink.MAV_STATE_CRITICAL
+SETTLE_S = 18.0  # after a USV's rejoin the formation error oscillates back to the undisturbed run's (measured ~18 s)
+COMPARABLE_UNTIL_S = 40.0  # from ~41 s Case 1 passes its buoys, where real-time runs part from the in-memory one
+                           # even without a fault (measured: 3.6 m apart at 45 s)
 
 
 def test_a_killed_gcs_leaves_the_uav_holding_and_a_new_gcs_takes_over(tmp_path):
@@ -234,7 +250,7 @@ def test_a_killed_gcs_leaves_the_uav_holding_and_a_new_gcs_takes_over(tmp_path):
     scenario = load_scenario(ROOT / CASE1)
     uav = next(v.sysid for v in scenario.vehicles if v.kind == "uav")
     wall_timeout_s = scenario.failsafe.leader_timeout_s / 2
-    launcher = launch(tmp_path, "--duration", "40", "--realtime", "--speed", "2")
+    launcher = launch(tmp_path, "--duration", "80", "--realtime", "--speed", "2")
     follow = TlogFollower(tmp_path / "fleet.tlog")
     replacement = None
     try:
@@ -248,7 +264,7 @@ def test_a_killed_gcs_leaves_the_uav_holding_and_a_new_gcs_takes_over(tmp_path):
         last_setpoint_s = follow.last_frame_s[GCS_SYSID]
         held_s = follow.first_heartbeat(uav, last_setpoint_s, Mode.HOLD, CRITICAL)
         replacement = start_replacement(argv, tmp_path)
-        wait_for(lambda: follow.first_heartbeat(uav, held_s, Mode.FORMATION, ACTIVE)
+        wait_for(lambda: running(launcher) and follow.first_heartbeat(uav, held_s, Mode.FORMATION, ACTIVE)
                  and follow.last_frame_s[GCS_SYSID] > held_s, 60, "the UAV to rejoin the new GCS's leader")
         _, stderr = launcher.communicate(timeout=120)
     finally:
@@ -257,7 +273,57 @@ def test_a_killed_gcs_leaves_the_uav_holding_and_a_new_gcs_takes_over(tmp_path):
             os.killpg(launcher.pid, signal.SIGKILL)
             launcher.communicate(timeout=30)
     assert launcher.returncode == 0, stderr
-    assert wall_timeout_s < held_s - last_setpoint_s < wall_timeout_s + 1.5  # + one heartbeat period and slack
+    # + one heartbeat period and slack; tlog stamps: see the physics test
+    assert wall_timeout_s - STAMP_LAG_S < held_s - last_setpoint_s < wall_timeout_s + 1.5
     outages = json.loads((tmp_path / "metrics.json").read_text())["process_outages"]
     assert [(o["process"], o["ended_by"]) for o in outages] == [("gcs", "was killed by SIGKILL")]
-    assert 0 < outages[0]["sim_time_s"] < 40
+    assert 0 < outages[0]["sim_time_s"] < 80
+
+
+def test_a_killed_usv_restarted_rejoins_and_the_run_completes(tmp_path):
+    """SIGKILL to usv2's controller at about 4 s of sim time (real time, speed 1), then the same command again:
+    the run goes on without it, the new process starts from its first state with fresh controller state,
+    every vehicle heartbeats ACTIVE/FORMATION again and the run completes with the outage in metrics.json.
+    From SETTLE_S after the rejoin to COMPARABLE_UNTIL_S every vehicle's formation error is within 0.5 m of
+    the undisturbed in-memory run's (measured in two runs: 0.19 m and 0.11 m; a real-time run without a
+    fault: 0.05 m)."""
+    scenario = load_scenario(ROOT / CASE1)
+    usv2 = scenario.vehicle("usv2").sysid
+    duration_s = 45.0
+    launcher = launch(tmp_path, "--duration", repr(duration_s), "--realtime", "--speed", "1")
+    follow = TlogFollower(tmp_path / "fleet.tlog")
+    replacement = None
+    try:
+        wait_for(lambda: launcher.poll() is None and follow.poll() > 1_000_000, 90, "the fleet to run for a while")
+        pid = children_of(launcher.pid)["usv2"]
+        argv = cmdline(pid)
+        os.kill(pid, signal.SIGKILL)
+        wait_for(lambda: not Path(f"/proc/{pid}").exists(), 30, "the launcher to reap usv2")
+        follow.poll()
+        gone_s = follow.last_frame_s[usv2]
+        replacement = start_replacement(argv, tmp_path)
+        wait_for(lambda: running(launcher) and follow.poll() and follow.last_frame_s[usv2] > gone_s, 60,
+                 "the new usv2's first frame")
+        back_s = follow.last_frame_s[usv2]
+        wait_for(lambda: all(follow.first_heartbeat(v.sysid, back_s, Mode.FORMATION, ACTIVE)
+                             for v in scenario.vehicles), 30, "every vehicle back in formation")
+        _, stderr = launcher.communicate(timeout=120)
+    finally:
+        report = stop(replacement)
+        if launcher.poll() is None:
+            os.killpg(launcher.pid, signal.SIGKILL)
+            launcher.communicate(timeout=30)
+    assert launcher.returncode == 0, stderr
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    outages = metrics["process_outages"]
+    assert [(o["process"], o["ended_by"]) for o in outages] == [("usv2", "was killed by SIGKILL")]
+    closing = json.loads(report.strip().splitlines()[-1])
+    assert closing["vehicle"] == "usv2" and closing["control_steps"] > 0
+    rejoined_s = outages[0]["sim_time_s"] + (back_s - gone_s)  # speed 1: wall seconds are sim seconds
+    settled_s = rejoined_s + SETTLE_S
+    assert settled_s + 5.0 <= COMPARABLE_UNTIL_S, f"usv2 took until {rejoined_s:.1f} s of sim time to come back"
+    ticks_per_s = 1.0 / scenario.time.control_period_s
+    window = slice(int(settled_s * ticks_per_s), int(COMPARABLE_UNTIL_S * ticks_per_s))
+    undisturbed = run_in_memory(scenario, RunOptions(), duration_s).trajectory["formation_error_m"]
+    recorded = np.load(tmp_path / "trajectory.npz")["formation_error_m"]
+    assert np.abs(recorded[window] - undisturbed[window]).max() <= 0.5
