@@ -285,8 +285,8 @@ def test_a_killed_usv_restarted_rejoins_and_the_run_completes(tmp_path):
     the run goes on without it, the new process starts from its first state with fresh controller state,
     every vehicle heartbeats ACTIVE/FORMATION again and the run completes with the outage in metrics.json.
     From SETTLE_S after the rejoin to COMPARABLE_UNTIL_S every vehicle's formation error is within 0.5 m of
-    the undisturbed in-memory run's (measured in two runs: 0.19 m and 0.11 m; a real-time run without a
-    fault: 0.05 m)."""
+    the undisturbed in-memory run's (measured: 0.19 m over 25-40 s in one run; 2-s samples from 24 s to 40 s
+    within 0.17 m in another; a real-time run without a fault: 0.05 m over 20-40 s)."""
     scenario = load_scenario(ROOT / CASE1)
     usv2 = scenario.vehicle("usv2").sysid
     duration_s = 45.0
