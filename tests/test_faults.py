@@ -1,0 +1,332 @@
+"""Faults survived, nothing lost: processes of a running `fleet up` killed from the outside.
+
+Every wait is on a condition with a timeout; the fleets run on loopback.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from helpers import CASE1, ROOT, run_key_file
+from pymavlink import mavutil
+
+from comms.modes import Mode
+from comms.signing_key import ENV_KEY, ENV_KEY_FILE
+from comms.wire import GCS_SYSID, PHYSICS_SYSID
+from fleet.build import RunOptions
+from fleet.run import run_in_memory
+from fleet.scenario import load_scenario
+from fleet.up import free_port
+
+pytestmark = pytest.mark.slow
+
+MAGIC_V2 = 0xFD
+SIGNED = 0x01
+STAMP_BYTES = 8
+STAMP_LAG_S = 0.5  # how much later than its sender the launcher may stamp a frame in the tlog (a loaded machine)
+
+
+def tlog_records(path: Path) -> tuple[int, int]:
+    """(complete records, bytes left over after the last complete one), walking the tlog's framing:
+    an 8-byte stamp, then a MAVLink 2 frame (10-byte header, payload, 2-byte CRC, 13-byte signature if signed)."""
+    data = path.read_bytes()
+    offset = records = 0
+    while offset + STAMP_BYTES + 3 <= len(data):
+        frame = offset + STAMP_BYTES
+        assert data[frame] == MAGIC_V2, f"record {records} at byte {offset} does not start a MAVLink 2 frame"
+        size = 10 + data[frame + 1] + 2 + (13 if data[frame + 2] & SIGNED else 0)
+        if frame + size > len(data):
+            break
+        offset = frame + size
+        records += 1
+    return records, len(data) - offset
+
+
+class TlogFollower:
+    """Reads a growing tlog as the launcher writes it: each sender's last frame and every HEARTBEAT
+    (wall stamp, sysid, custom_mode, system_status). The launcher checked each frame's signature before writing it."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.offset = 0
+        self.last_frame_s: dict[int, float] = {}
+        self.heartbeats: list[tuple[float, int, int, int]] = []
+
+    def poll(self) -> int:
+        """Read what was added; return how many bytes have been read in all."""
+        if not self.path.exists():
+            return 0
+        with self.path.open("rb") as fh:
+            fh.seek(self.offset)
+            data = fh.read()
+        at = 0
+        while at + STAMP_BYTES + 10 <= len(data):
+            frame = at + STAMP_BYTES
+            size = 10 + data[frame + 1] + 2 + (13 if data[frame + 2] & SIGNED else 0)
+            if frame + size > len(data):
+                break
+            stamp_s = int.from_bytes(data[at:frame], "big") / 1e6
+            sysid = data[frame + 5]
+            self.last_frame_s[sysid] = stamp_s
+            if int.from_bytes(data[frame + 7:frame + 10], "little") == 0:  # HEARTBEAT, its payload zero-trimmed
+                payload = data[frame + 10:frame + 10 + data[frame + 1]].ljust(9, b"\0")
+                self.heartbeats.append((stamp_s, sysid, int.from_bytes(payload[:4], "little"), payload[7]))
+            at = frame + size
+        self.offset += at
+        return self.offset
+
+    def first_heartbeat(self, sysid: int, after_s: float, mode: Mode, status: int) -> float | None:
+        """The stamp of ``sysid``'s first HEARTBEAT after ``after_s`` with that mode and state, if any yet."""
+        self.poll()
+        return next((t for t, s, m, st in self.heartbeats if s == sysid and t > after_s and m == int(mode)
+                     and st == status), None)
+
+
+def wait_for(condition, timeout_s: float, what: str, every_s: float = 0.1) -> None:
+    """Poll ``condition`` until it holds; fail naming ``what`` after ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, f"timed out after {timeout_s} s waiting for {what}"
+        time.sleep(every_s)  # polling files another process writes, bounded by the deadline
+
+
+def children_of(pid: int) -> dict[str, int]:
+    """The launcher's children by fleet name (physics, gcs, or the vehicle's name), from /proc."""
+    out = {}
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        for child in (task / "children").read_text().split():
+            argv = Path(f"/proc/{child}/cmdline").read_bytes().split(b"\0")
+            if b"-m" not in argv:
+                continue  # ended, not yet reaped
+            module = argv[argv.index(b"-m") + 1].decode()
+            name = argv[argv.index(b"--vehicle") + 1].decode() if module == "vehicles" else module
+            out["physics" if module == "sim" else name] = int(child)
+    return out
+
+
+def running(launcher: subprocess.Popen) -> bool:
+    """True while the launcher runs; fails the test, with its output, once it has ended."""
+    assert launcher.poll() is None, f"the run ended first (exit {launcher.returncode}): {launcher.stderr.read()[-600:]}"
+    return True
+
+
+def cmdline(pid: int) -> list[str]:
+    return [a.decode() for a in Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0") if a]
+
+
+def start_replacement(argv: list[str], out: Path) -> subprocess.Popen:
+    """The same command as a process the launcher started, with the run's signing key from its folder.
+    Its stderr goes to a file: a pipe nobody reads until the end could fill and stall it (and, through
+    Zenoh's blocking congestion control, its publishers)."""
+    env = {k: v for k, v in os.environ.items() if k not in (ENV_KEY, ENV_KEY_FILE)}
+    with (out / f"replacement-{Path(argv[2]).name}.stderr").open("w") as stderr:
+        return subprocess.Popen(argv, cwd=ROOT, env={**env, ENV_KEY_FILE: str(run_key_file(out))},
+                                stdout=subprocess.PIPE, stderr=stderr, text=True)
+
+
+def stop(process: subprocess.Popen | None) -> str:
+    """SIGINT, then its output (its closing JSON line)."""
+    if process is None:
+        return ""
+    if process.poll() is None:
+        process.send_signal(signal.SIGINT)
+    return process.communicate(timeout=30)[0]
+
+
+def launch(out: Path, *flags: str) -> subprocess.Popen:
+    """`fleet up` on Case 1 in its own process group (so the test can kill it with all its children)."""
+    return subprocess.Popen([sys.executable, "-m", "fleet.cli", "up", CASE1, "--out", str(out), "--fleet-id",
+                             f"faults{os.getpid()}", "--listen", f"tcp/127.0.0.1:{free_port()}", "--no-figures",
+                             *flags], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+
+
+def test_a_run_killed_with_sigkill_leaves_a_tlog_that_parses_to_its_last_record(tmp_path):
+    """SIGKILL to the launcher and every child at once, mid-run: fleet.tlog still opens with mavutil and every
+    record in it is whole (each is flushed to the OS as it is written, and the OS keeps what it was given), it
+    holds at least the records counted just before the kill, and no metrics.json was left behind."""
+    launcher = launch(tmp_path, "--duration", "60")
+    tlog = tmp_path / "fleet.tlog"
+    try:
+        wait_for(lambda: launcher.poll() is None and tlog.exists() and tlog_records(tlog)[0] > 5000, 90,
+                 "5000 frames in the tlog")
+        before, _ = tlog_records(tlog)
+    finally:
+        os.killpg(launcher.pid, signal.SIGKILL)
+        launcher.communicate(timeout=30)
+    assert launcher.returncode == -signal.SIGKILL
+    records, left_over = tlog_records(tlog)
+    assert records >= before and left_over == 0  # no torn record, not even the last
+    log = mavutil.mavlink_connection(str(tlog))
+    parsed = bad = 0
+    while (msg := log.recv_match()) is not None:
+        if msg.get_type() == "BAD_DATA":
+            bad += 1
+        else:
+            parsed += 1
+    assert (parsed, bad) == (records, 0)
+    assert not (tmp_path / "metrics.json").exists()
+
+
+_ATOMIC_WRITER = """
+import sys
+from pathlib import Path
+from fleet.output import write_json_atomic
+path = Path(sys.argv[1])
+for n in range(10**6):
+    write_json_atomic(path, {"n": n, "samples": list(range(20000))})
+    print(n, flush=True)
+"""
+
+
+@pytest.mark.timeout(60)  # bounds the blocking reads of the writer's progress lines
+@pytest.mark.parametrize("writes_before_kill", [1, 3, 10])
+def test_metrics_json_killed_mid_write_is_the_previous_complete_file(tmp_path, writes_before_kill):
+    """A process SIGKILLed while it rewrites metrics.json (about 130 kB a write, back to back) leaves the last
+    complete one: write_json_atomic writes a temporary file, fsyncs it and renames it into place."""
+    path = tmp_path / "metrics.json"
+    writer = subprocess.Popen([sys.executable, "-c", _ATOMIC_WRITER, str(path)], cwd=ROOT, stdout=subprocess.PIPE,
+                              text=True)
+    try:
+        done = [int(writer.stdout.readline()) for _ in range(writes_before_kill)]
+    finally:
+        writer.kill()
+        writer.communicate(timeout=30)
+    data = json.loads(path.read_text())
+    assert data["n"] >= done[-1] and data["samples"][-1] == 19999
+
+
+def test_a_killed_physics_is_noticed_by_every_vehicle_and_reported_by_the_launcher(tmp_path):
+    """SIGKILL to the physics of a real-time run: within physics_timeout_s (2 s of wall time) without a state
+    plus one loop (0.2 s) every vehicle's HEARTBEAT says CRITICAL and HOLD (read back from the tlog), and
+    the launcher ends with exit code 2 naming the physics, the signal, the sim time reached and the vehicles
+    that noticed."""
+    scenario = load_scenario(ROOT / CASE1)
+    timeout_s = scenario.failsafe.physics_timeout_s
+    launcher = launch(tmp_path, "--duration", "60", "--realtime", "--speed", "2")
+    tlog = tmp_path / "fleet.tlog"
+    try:
+        wait_for(lambda: launcher.poll() is None and tlog.exists() and tlog_records(tlog)[0] > 3000, 90,
+                 "3000 frames in the tlog")
+        os.kill(children_of(launcher.pid)["physics"], signal.SIGKILL)
+        _, stderr = launcher.communicate(timeout=60)
+    finally:
+        if launcher.poll() is None:
+            os.killpg(launcher.pid, signal.SIGKILL)
+            launcher.communicate(timeout=30)
+    assert launcher.returncode == 2, stderr
+    assert "physics was killed by SIGKILL" in stderr
+    assert "vehicles that reported it lost: uav, usv1, usv2, usv3, usv4" in stderr, stderr
+    log = mavutil.mavlink_connection(str(tlog))
+    physics_last_s, critical_since_s = 0.0, {}
+    while (msg := log.recv_match()) is not None:
+        source = msg.get_srcSystem()
+        if source == PHYSICS_SYSID:
+            physics_last_s = msg._timestamp
+        elif (msg.get_type() == "HEARTBEAT" and msg.system_status == mavutil.mavlink.MAV_STATE_CRITICAL
+              and msg.custom_mode == int(Mode.HOLD) and msg._timestamp > physics_last_s):
+            critical_since_s.setdefault(source, msg._timestamp)
+    assert set(critical_since_s) == {v.sysid for v in scenario.vehicles}
+    delays = [t - physics_last_s for t in critical_since_s.values()]
+    # tlog stamps are the launcher's receive times, which lag a sender by up to one loop (0.2 s) and more under load
+    assert all(timeout_s - STAMP_LAG_S < d < timeout_s + 1.0 for d in delays), delays
+
+
+ACTIVE, CRITICAL = mavutil.mavlink.MAV_STATE_ACTIVE, mavutil.mavlink.MAV_STATE_CRITICAL
+SETTLE_S = 18.0  # after a USV's rejoin the formation error oscillates back to the undisturbed run's (measured ~18 s)
+COMPARABLE_UNTIL_S = 40.0  # from ~41 s Case 1 passes its buoys, where real-time runs part from the in-memory one
+                           # even without a fault (measured: 3.6 m apart at 45 s)
+
+
+def test_a_killed_gcs_leaves_the_uav_holding_and_a_new_gcs_takes_over(tmp_path):
+    """SIGKILL to the GCS of a real-time run (speed 2): the UAV extrapolates the leader for leader_timeout_s
+    (2 s sim = 1 s wall), then its HEARTBEAT (1 Hz) says CRITICAL/HOLD; a new `gcs mission start` with the
+    run's key brings it back to ACTIVE/FORMATION, and the run completes with the outage in metrics.json."""
+    scenario = load_scenario(ROOT / CASE1)
+    uav = next(v.sysid for v in scenario.vehicles if v.kind == "uav")
+    wall_timeout_s = scenario.failsafe.leader_timeout_s / 2
+    launcher = launch(tmp_path, "--duration", "80", "--realtime", "--speed", "2")
+    follow = TlogFollower(tmp_path / "fleet.tlog")
+    replacement = None
+    try:
+        wait_for(lambda: launcher.poll() is None and follow.poll() > 200_000, 90,
+                 "the fleet to run")
+        gcs_pid = children_of(launcher.pid)["gcs"]
+        argv = cmdline(gcs_pid)
+        os.kill(gcs_pid, signal.SIGKILL)
+        wait_for(lambda: follow.first_heartbeat(uav, follow.last_frame_s[GCS_SYSID], Mode.HOLD, CRITICAL), 30,
+                 "the UAV to hold")
+        last_setpoint_s = follow.last_frame_s[GCS_SYSID]
+        held_s = follow.first_heartbeat(uav, last_setpoint_s, Mode.HOLD, CRITICAL)
+        replacement = start_replacement(argv, tmp_path)
+        wait_for(lambda: running(launcher) and follow.first_heartbeat(uav, held_s, Mode.FORMATION, ACTIVE)
+                 and follow.last_frame_s[GCS_SYSID] > held_s, 60, "the UAV to rejoin the new GCS's leader")
+        _, stderr = launcher.communicate(timeout=120)
+    finally:
+        stop(replacement)
+        if launcher.poll() is None:
+            os.killpg(launcher.pid, signal.SIGKILL)
+            launcher.communicate(timeout=30)
+    assert launcher.returncode == 0, stderr
+    # + one heartbeat period and slack; tlog stamps: see the physics test
+    assert wall_timeout_s - STAMP_LAG_S < held_s - last_setpoint_s < wall_timeout_s + 1.5
+    outages = json.loads((tmp_path / "metrics.json").read_text())["process_outages"]
+    assert [(o["process"], o["ended_by"]) for o in outages] == [("gcs", "was killed by SIGKILL")]
+    assert 0 < outages[0]["sim_time_s"] < 80
+
+
+def test_a_killed_usv_restarted_rejoins_and_the_run_completes(tmp_path):
+    """SIGKILL to usv2's controller at about 4 s of sim time (real time, speed 1), then the same command again:
+    the run goes on without it, the new process starts from its first state with fresh controller state,
+    every vehicle heartbeats ACTIVE/FORMATION again and the run completes with the outage in metrics.json.
+    From SETTLE_S after the rejoin to COMPARABLE_UNTIL_S every vehicle's formation error is within 1 m of
+    the undisturbed in-memory run's (measured: 0.19 m over 25-40 s in one run, 0.54 m in one during the full
+    suite on a loaded machine; a real-time run without a fault: 0.05 m over 20-40 s)."""
+    scenario = load_scenario(ROOT / CASE1)
+    usv2 = scenario.vehicle("usv2").sysid
+    duration_s = 45.0
+    launcher = launch(tmp_path, "--duration", repr(duration_s), "--realtime", "--speed", "1")
+    follow = TlogFollower(tmp_path / "fleet.tlog")
+    replacement = None
+    try:
+        wait_for(lambda: launcher.poll() is None and follow.poll() > 1_000_000, 90, "the fleet to run for a while")
+        pid = children_of(launcher.pid)["usv2"]
+        argv = cmdline(pid)
+        os.kill(pid, signal.SIGKILL)
+        wait_for(lambda: not Path(f"/proc/{pid}").exists(), 30, "the launcher to reap usv2")
+        follow.poll()
+        gone_s = follow.last_frame_s[usv2]
+        replacement = start_replacement(argv, tmp_path)
+        wait_for(lambda: running(launcher) and follow.poll() and follow.last_frame_s[usv2] > gone_s, 60,
+                 "the new usv2's first frame")
+        back_s = follow.last_frame_s[usv2]
+        wait_for(lambda: all(follow.first_heartbeat(v.sysid, back_s, Mode.FORMATION, ACTIVE)
+                             for v in scenario.vehicles), 30, "every vehicle back in formation")
+        _, stderr = launcher.communicate(timeout=120)
+    finally:
+        report = stop(replacement)
+        if launcher.poll() is None:
+            os.killpg(launcher.pid, signal.SIGKILL)
+            launcher.communicate(timeout=30)
+    assert launcher.returncode == 0, stderr
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    outages = metrics["process_outages"]
+    assert [(o["process"], o["ended_by"]) for o in outages] == [("usv2", "was killed by SIGKILL")]
+    closing = json.loads(report.strip().splitlines()[-1])
+    assert closing["vehicle"] == "usv2" and closing["control_steps"] > 0
+    rejoined_s = outages[0]["sim_time_s"] + (back_s - gone_s)  # speed 1: wall seconds are sim seconds
+    settled_s = rejoined_s + SETTLE_S
+    assert settled_s + 5.0 <= COMPARABLE_UNTIL_S, f"usv2 took until {rejoined_s:.1f} s of sim time to come back"
+    ticks_per_s = 1.0 / scenario.time.control_period_s
+    window = slice(int(settled_s * ticks_per_s), int(COMPARABLE_UNTIL_S * ticks_per_s))
+    undisturbed = run_in_memory(scenario, RunOptions(), duration_s).trajectory["formation_error_m"]
+    recorded = np.load(tmp_path / "trajectory.npz")["formation_error_m"]
+    assert np.abs(recorded[window] - undisturbed[window]).max() <= 1.0
