@@ -39,6 +39,7 @@ from comms.validation import MessageBounds
 from comms.wire import RECORDER_SYSID, FleetWire, split_frames
 from comms.zenoh_bus import ZenohBus
 from fleet.build import RunOptions, leader_trajectory
+from fleet.child_logs import ChildLogs
 from fleet.credentials import run_folder_access_control
 from fleet.errors import FleetError
 from fleet.fleet_signing import FleetKey, fleet_key, signing_metrics
@@ -174,6 +175,7 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
     children = [Child(p.name, [sys.executable, "-m", *p.argv])
                 for p in fleet_processes(scenario_path, scenario, options, duration_s, endpoint, realtime, speed,
                                          {u: str(f) for u, f in acl.clients.items()} if acl is not None else None)]
+    logs = ChildLogs(out_dir)
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
@@ -186,8 +188,8 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
                                 telemetry_wait_ticks=REALTIME_TELEMETRY_WAIT_TICKS if realtime else None)
         last_tick = int(round(duration_s / scenario.time.control_period_s))
         for child in children:
-            child.process = subprocess.Popen(child.argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                             env={**os.environ, "PYTHONUNBUFFERED": "1", **signing.child_env})
+            child.process = subprocess.Popen(child.argv, stdout=logs.stdout(child.name),
+                                             stderr=logs.stderr(child.name), env={**os.environ, "PYTHONUNBUFFERED": "1", **signing.child_env})
         started = time.monotonic()
         grace_deadline = None
         outages: dict[str, dict] = {}
@@ -230,6 +232,7 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
         wall_s = time.monotonic() - started
     finally:
         _stop_all(children)
+        logs.collect(children)
         signal.signal(signal.SIGINT, previous[signal.SIGINT])
         signal.signal(signal.SIGTERM, previous[signal.SIGTERM])
         frames.add([payload for _, payload in raw.drain()])
@@ -316,7 +319,7 @@ class FrameLog:
 
 
 def _stop_all(children: list[Child]) -> None:
-    """SIGINT every child still running, wait, then kill what is left; collect their output."""
+    """SIGINT every child still running, wait, then kill what is left."""
     for c in children:
         if c.process is not None and c.process.poll() is None:
             c.process.send_signal(signal.SIGINT)
@@ -325,7 +328,7 @@ def _stop_all(children: list[Child]) -> None:
         if c.process is None:
             continue
         try:
-            c.stdout, c.stderr = c.process.communicate(timeout=max(0.1, deadline - time.monotonic()))
+            c.process.wait(timeout=max(0.1, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
             c.process.kill()
-            c.stdout, c.stderr = c.process.communicate()
+            c.process.wait()

@@ -1,0 +1,58 @@
+"""Where a `fleet up` child's output goes: a file per stream, never a pipe.
+
+A pipe that nobody reads until the end fills at 64 KiB and then blocks its
+writer, and a child blocked on a write answers no signal: output to files
+cannot stall a child, and stays for the user to read. With a run folder the
+files are ``logs/<process>.stdout`` and ``logs/<process>.stderr``; without one
+they live in a temporary folder that :meth:`ChildLogs.collect` removes.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+from typing import IO, Protocol
+
+
+class _Child(Protocol):
+    name: str
+    stdout: str
+    stderr: str
+
+
+class ChildLogs:
+    """The log files of a fleet's children, and their text once the children have ended."""
+
+    def __init__(self, out_dir: Path | None) -> None:
+        self._scratch = tempfile.TemporaryDirectory(prefix="fleet-logs-") if out_dir is None else None
+        self.folder = Path(self._scratch.name) if self._scratch is not None else out_dir / "logs"
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self._handles: list[IO[bytes]] = []
+
+    def path(self, name: str, stream: str) -> Path:
+        return self.folder / f"{name}.{stream}"
+
+    def stdout(self, name: str) -> IO[bytes]:
+        """A file for the child to write its stdout to (the child holds its own copy of the descriptor)."""
+        return self._open(name, "stdout")
+
+    def stderr(self, name: str) -> IO[bytes]:
+        return self._open(name, "stderr")
+
+    def _open(self, name: str, stream: str) -> IO[bytes]:
+        handle = self.path(name, stream).open("wb")
+        self._handles.append(handle)
+        return handle
+
+    def collect(self, children: list[_Child]) -> None:
+        """Read each ended child's output into ``child.stdout`` / ``child.stderr``; remove a temporary folder."""
+        for handle in self._handles:
+            handle.close()
+        self._handles.clear()
+        for c in children:
+            for stream in ("stdout", "stderr"):
+                path = self.path(c.name, stream)
+                if path.exists():
+                    setattr(c, stream, path.read_text(encoding="utf-8", errors="replace"))
+        if self._scratch is not None:
+            self._scratch.cleanup()
