@@ -82,7 +82,8 @@ def run_in_memory(scenario: Scenario, options: RunOptions, duration_s: float | N
     traj.update(scenario_constants(scenario))
     result = run_metrics(scenario, options, traj, wall_s)
     result.update(ticks=ticks, messages_published=bus.published,
-                  lockstep_deadline_misses=sum(v.missed_commands for v in physics.vehicles.values()))
+                  lockstep_deadline_misses=sum(v.missed_commands for v in physics.vehicles.values()),
+                  actuator_timeouts=physics.actuator_timeouts())
     if links is not None:
         result.update(links_report(links.reports(), result["sim_time_s"]))
     return RunResult(traj, result)

@@ -179,6 +179,7 @@ class FailsafeConfig:
     hold_gain_per_s: float = positive()
     hold_speed_max_m_s: float = positive()
     physics_timeout_s: float = positive()
+    actuator_timeout_s: float = positive()
 
 
 @dataclass(frozen=True, slots=True)

@@ -263,6 +263,7 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
     metrics = run_metrics(scenario, options, traj, physics_counters["wall_time_s"])
     metrics.update(transport="zenoh", clock="realtime" if realtime else "lockstep",
                    lockstep_deadline_misses=physics_counters["lockstep_deadline_misses"],
+                   actuator_timeouts=physics_counters["actuator_timeouts"],
                    launcher_wall_time_s=wall_s, physics_transport=physics_counters["transport"],
                    tlog_frames=tlog.frames if tlog is not None else None,
                    vehicles=vehicle_reports, process_outages=list(outages.values()),

@@ -58,4 +58,5 @@ def build_physics(s: Scenario, seed: int, fleet_id: str) -> Physics:
         else:
             vehicles.append(SimVehicle(v.sysid, "uav", initial_uav_state(x, y, z, yaw), uav_params, uav_limits,
                                        (0.0, 0.0, 0.0, 0.0), key, uav_disturbance))
-    return Physics(vehicles, s.time.control_period_s, s.time.physics_substeps, fleet_id)
+    return Physics(vehicles, s.time.control_period_s, s.time.physics_substeps, fleet_id,
+                   actuator_timeout_s=s.failsafe.actuator_timeout_s)

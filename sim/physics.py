@@ -11,6 +11,11 @@ does; counted in ``saturated_commands``); a command with the wrong number of
 channels or a value that is not finite is refused, the actuator holds its last
 command (counted in ``rejected_commands``, and as a miss); a command for a
 vehicle the physics does not have is ignored (``Physics.unknown_commands``).
+
+A dead controller: an actuator that has had no new command for
+``actuator_timeout_s`` of sim time goes to its idle command (the one it
+started with: zero thrust and moment), as an ESC or thruster driver does on
+signal loss, until commands come again; counted in ``actuator_timeouts``.
 """
 
 from __future__ import annotations
@@ -54,6 +59,7 @@ class SimVehicle:
         self.packed_params = params.packed()
         self.limits = limits
         self.command = tuple(command)
+        self.idle_command = self.command
         self._command_array = np.array(self.command, dtype=np.float64)
         self.key = key
         self.disturbance = disturbance if disturbance is not None else zero(_DISTURBANCE_DIMS[kind])
@@ -62,6 +68,9 @@ class SimVehicle:
         self.missed_commands = 0
         self.saturated_commands = 0
         self.rejected_commands = 0
+        self.last_command_s = 0.0
+        self.timed_out = False
+        self.actuator_timeouts = 0
 
     def hold(self, command: tuple[float, ...]) -> bool:
         """Saturate and hold a new actuator command; False (and the last one kept) if it is refused:
@@ -72,9 +81,19 @@ class SimVehicle:
         clamped = self.limits.clamp(command)
         if clamped != tuple(command):
             self.saturated_commands += 1
-        self.command = clamped
-        self._command_array = np.array(self.command, dtype=np.float64)
+        self._set(clamped)
         return True
+
+    def _set(self, command: tuple[float, ...]) -> None:
+        self.command = command
+        self._command_array = np.array(self.command, dtype=np.float64)
+
+    def check_timeout(self, now_s: float, timeout_s: float) -> None:
+        """Go idle once no command has come for ``timeout_s`` (once per silence)."""
+        if not self.timed_out and now_s - self.last_command_s >= timeout_s:
+            self.timed_out = True
+            self.actuator_timeouts += 1
+            self._set(self.idle_command)
 
     def warm_up(self, t_s: float) -> None:
         """Run the stepper once on a copy of the state (loads it from numba's cache)."""
@@ -93,8 +112,10 @@ class SimVehicle:
 
 
 class Physics:
-    def __init__(self, vehicles: list[SimVehicle], dt_s: float, substeps: int, fleet_id: str, t0_s: float = 0.0) -> None:
+    def __init__(self, vehicles: list[SimVehicle], dt_s: float, substeps: int, fleet_id: str, t0_s: float = 0.0,
+                 actuator_timeout_s: float | None = None) -> None:
         self.vehicles = {v.sysid: v for v in vehicles}
+        self.actuator_timeout_s = actuator_timeout_s
         self.dt_s = dt_s
         self.substeps = substeps
         self.time_s = t0_s
@@ -106,6 +127,10 @@ class Physics:
         """Load the compiled kernels (from numba's cache) before the clock starts."""
         for v in self.vehicles.values():
             v.warm_up(self.time_s)
+
+    def actuator_timeouts(self) -> dict[str, int]:
+        """Per sysid (as text, for JSON): how often its actuators went idle for want of a command."""
+        return {str(s): v.actuator_timeouts for s, v in self.vehicles.items()}
 
     def subscriptions(self) -> list[str]:
         return [keys.every_vehicle(self.fleet_id, keys.ACTUATOR)]
@@ -121,11 +146,13 @@ class Physics:
                 if v is None:
                     self.unknown_commands += 1
                 elif v.hold(msg.values):
-                    v.fresh = True
+                    v.fresh, v.timed_out, v.last_command_s = True, False, self.time_s
         h = self.dt_s / self.substeps
         for v in self.vehicles.values():
             if not v.fresh:
                 v.missed_commands += 1
+                if self.actuator_timeout_s is not None:
+                    v.check_timeout(self.time_s, self.actuator_timeout_s)
             v.fresh = False
             for k in range(self.substeps):
                 v.advance(self.time_s + k * h, h)

@@ -86,6 +86,7 @@ def run(args: argparse.Namespace) -> dict:
             "wall_time_s": wall_s,
             "ticks": physics.tick,
             "lockstep_deadline_misses": sum(v.missed_commands for v in physics.vehicles.values()),
+            "actuator_timeouts": physics.actuator_timeouts(),
             "transport": node.bus.totals(),
             "signing": node.signing_report(),
             "links": {} if links is None else links.report(),

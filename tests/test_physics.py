@@ -188,3 +188,31 @@ def test_physics_clamps_uav_thrust_to_its_floor(uav_params):
     node = Physics([vehicle], dt_s=DT_S, substeps=1, fleet_id="test")
     node.step([ActuatorCommand(1, 0.0, (-10.0, 300.0, -300.0, 0.0))])
     assert node.vehicles[1].command == (0.0, 100.0, -100.0, 0.0)
+
+
+def test_an_actuator_without_commands_goes_idle_after_the_timeout_and_back_on_the_next_command():
+    """A USV driven at full surge, then left without commands: the physics holds the last command until
+    actuator_timeout_s (0.5 s here) has passed since the last one, then applies the idle (initial) command;
+    the next command is applied at once. One timeout is counted per silence."""
+    from helpers import CASE1, ROOT
+
+    from fleet.scenario import load_scenario
+    from sim.build import build_physics
+
+    physics = build_physics(load_scenario(ROOT / CASE1), 0, "t")
+    usv = next(v for v in physics.vehicles.values() if v.kind == "usv")
+    physics.actuator_timeout_s = 0.5
+    physics.step([ActuatorCommand(usv.sysid, 0.0, (100.0, 5.0))])
+    applied = []
+    for _ in range(80):
+        physics.step([])
+        applied.append(usv.command)
+    dt = physics.dt_s
+    held_ticks = sum(1 for c in applied if c == (100.0, 5.0))
+    assert abs(held_ticks - (round(0.5 / dt) - 1)) <= 1 and all(c == (0.0, 0.0) for c in applied[held_ticks:])
+    assert usv.actuator_timeouts == 1
+    physics.step([ActuatorCommand(usv.sysid, physics.time_s, (20.0, 0.0))])
+    assert usv.command == (20.0, 0.0) and not usv.timed_out
+    for _ in range(60):
+        physics.step([])
+    assert usv.actuator_timeouts == 2 and physics.actuator_timeouts()[str(usv.sysid)] == 2
