@@ -126,3 +126,70 @@ def test_physics_watch_counts_one_outage_per_silence_and_only_after_the_first_st
     assert not watch.lost and watch.check(106.1)
     report = watch.report()
     assert report["physics_outages"] == 2 and report["physics_lost_detected_after_s"] == pytest.approx([2.5, 2.1])
+
+
+def _guidance_of(scenario, name: str):
+    return build_vehicle(scenario, name, "test", "default", "proposed", True).guidance
+
+
+def _hear_on_slots(guidance, scenario, t: float, names: list[str], moved_m: dict[str, float] | None = None) -> None:
+    """Broadcasts at ``t`` from ``names``, each on its formation slot (leader at the origin), some moved along x."""
+    for n in names:
+        v = scenario.vehicle(n)
+        x, y = v.formation_offset_m
+        guidance.heard(v.sysid, t, x + (moved_m or {}).get(n, 0.0), y, 0.0, 0.0)
+    guidance.refresh(t)
+
+
+def test_a_neighbour_returning_far_from_its_slot_waits_outside_the_consensus_until_near(scenario):
+    """USV1's neighbours are USV2, USV3 and the UAV. USV2 goes silent past the timeout and comes back 20 m off
+    its slot: it stays out of USV1's consensus while USV3 and the UAV hold USV1 in the formation, enters once
+    its relative error is within rejoin_error_max_m (5 m), and then stays in even when it drifts out again."""
+    g = _guidance_of(scenario, "usv1")
+    usv1 = scenario.vehicle("usv1")
+    p = tuple(usv1.formation_offset_m)
+    members = lambda: {nb.sysid for nb in g.consensus(p, pinned=False)}  # noqa: E731
+    everyone = ["usv2", "usv3", "uav"]
+    ids = {n: scenario.vehicle(n).sysid for n in everyone}
+    _hear_on_slots(g, scenario, 0.0, everyone)
+    assert members() == set(ids.values())
+    _hear_on_slots(g, scenario, 1.5, ["usv3", "uav"])  # USV2 silent for 1.5 s > neighbour_timeout_s
+    assert members() == {ids["usv3"], ids["uav"]}
+    bound = scenario.failsafe.rejoin_error_max_m
+    _hear_on_slots(g, scenario, 1.6, everyone, {"usv2": 20.0})
+    assert ids["usv2"] in g.fresh and members() == {ids["usv3"], ids["uav"]}
+    _hear_on_slots(g, scenario, 1.7, everyone, {"usv2": bound + 0.1})
+    assert ids["usv2"] not in members()
+    _hear_on_slots(g, scenario, 1.8, everyone, {"usv2": bound - 0.1})
+    assert members() == set(ids.values())
+    _hear_on_slots(g, scenario, 1.9, everyone, {"usv2": 20.0})  # admitted: in until it is silent again
+    assert members() == set(ids.values())
+
+
+def test_a_vehicle_with_no_one_else_takes_a_returning_neighbour_at_once(scenario):
+    """USV4's only neighbour is USV2: when USV2 returns 20 m off its slot, USV4 (holding on "links lost")
+    takes it into its consensus at once and leaves the hold, instead of waiting for a neighbour that
+    would wait for it."""
+    node = build_vehicle(scenario, "usv4", "test", "default", "proposed", True)
+    usv2 = scenario.vehicle("usv2")
+    fence = ObstacleSet(0.0, ())
+    for k in range(100):
+        node.step([fence, _broadcast(usv2.sysid, k * DT_S - DT_S, -7.0, -7.0), _usv_state(5, k * DT_S)])
+    for k in range(100, 230):
+        node.step([_usv_state(5, k * DT_S)])
+    assert node.failsafe == "links lost"
+    t = 230 * DT_S
+    node.step([_broadcast(usv2.sysid, t - DT_S, 13.0, -7.0), _usv_state(5, t)])
+    assert node.failsafe is None and [nb.sysid for nb in node.guidance.consensus((0.0, 0.0), False)] == [usv2.sysid]
+
+
+def test_the_pinned_uav_keeps_a_far_returning_usv1_out_while_it_has_the_leader(scenario):
+    """The UAV (pinned, neighbour USV1): USV1 returning 20 m off stays out while the leader is heard;
+    with no leader either, the UAV takes it at once."""
+    g = _guidance_of(scenario, "uav")
+    usv1 = scenario.vehicle("usv1").sysid
+    _hear_on_slots(g, scenario, 0.0, ["usv1"])
+    g.refresh(1.5)
+    _hear_on_slots(g, scenario, 1.6, ["usv1"], {"usv1": 20.0})
+    assert g.consensus((0.0, 0.0), pinned=True) == []
+    assert [nb.sysid for nb in g.consensus((0.0, 0.0), pinned=False)] == [usv1]

@@ -41,6 +41,7 @@ class GuidanceGains:
     observer_k2_per_s2: float
     extrapolate_neighbours: bool
     neighbour_timeout_s: float
+    rejoin_error_max_m: float = math.inf
 
 
 @dataclass(frozen=True, slots=True)
@@ -67,6 +68,7 @@ class FormationGuidance:
         self.reports: dict[int, tuple[float, float, float, float, float]] = {}
         self.positions: dict[int, tuple[float, float]] = {}
         self.fresh: set[int] = set()
+        self.returning: set[int] = set()
         self.neighbour_ids = frozenset(nb.sysid for nb in role.neighbours)
         self.any_stale = False
         self.obstacles: list[tuple[float, float]] = []
@@ -85,7 +87,8 @@ class FormationGuidance:
         (``extrapolate_neighbours``), or held. A report older than
         ``neighbour_timeout_s`` is held where it was and leaves the consensus
         (the vehicle re-weights over the neighbours it still hears); it stays
-        in the collision field, since the vessel is still out there."""
+        in the collision field, since the vessel is still out there. Heard
+        again, it is *returning*: see :meth:`consensus`."""
         extrapolate = self.gains.extrapolate_neighbours
         timeout = self.gains.neighbour_timeout_s
         positions = self.positions
@@ -96,6 +99,7 @@ class FormationGuidance:
             if age <= timeout:
                 fresh.add(sysid)
             else:
+                self.returning.add(sysid)
                 age = 0.0
             if not extrapolate:
                 age = 0.0
@@ -107,6 +111,29 @@ class FormationGuidance:
         """Graph neighbours heard before and silent for longer than the timeout."""
         return [nb.sysid for nb in self.role.neighbours if nb.sysid in self.reports and nb.sysid not in self.fresh]
 
+    def consensus(self, p: tuple[float, float], pinned: bool) -> list[Neighbour]:
+        """The graph neighbours in this step's consensus: those heard within the timeout, except a returning
+        one (silent past the timeout, heard again) whose relative formation error |p_i - p_j - (h_i - h_j)|
+        is beyond ``rejoin_error_max_m`` while someone else (a settled neighbour, or the leader when
+        ``pinned``) still holds this vehicle in the formation: a vessel restarted far from its slot must
+        not drag the fleet to it. It re-enters once within the bound and stays until silent again; a
+        vehicle with no one else takes it at once. Uses the positions of the last :meth:`refresh`."""
+        fresh = [nb for nb in self.role.neighbours if nb.sysid in self.fresh]
+        anchored = pinned or any(nb.sysid not in self.returning for nb in fresh)
+        members = []
+        for nb in fresh:
+            if nb.sysid in self.returning:
+                if anchored and self._relative_error_m(p, nb) > self.gains.rejoin_error_max_m:
+                    continue
+                self.returning.discard(nb.sysid)
+            members.append(nb)
+        return members
+
+    def _relative_error_m(self, p: tuple[float, float], nb: Neighbour) -> float:
+        pos = self.positions[nb.sysid]
+        return math.hypot(p[0] - pos[0] - (self.role.offset_m[0] - nb.offset_m[0]),
+                          p[1] - pos[1] - (self.role.offset_m[1] - nb.offset_m[1]))
+
     def step(self, time_s: float, p: tuple[float, float], v: tuple[float, float], leader: LeaderEstimate | None,
              dt_s: float) -> tuple[float, float] | None:
         """Velocity command (U_c, V_c) of eq. (35), or None with no one to follow yet.
@@ -116,9 +143,7 @@ class FormationGuidance:
         zx = zy = 0.0
         degree = 0.0
         active = []
-        for nb in role.neighbours:
-            if nb.sysid not in self.fresh:
-                continue
+        for nb in self.consensus(p, leader is not None and role.leader_weight > 0.0):
             pos = self.positions[nb.sysid]
             active.append(nb.sysid)
             dx_d = role.offset_m[0] - nb.offset_m[0]
