@@ -36,7 +36,7 @@ from comms.loss import SequenceTracker
 from comms.mavlink_codec import frame_header
 from comms.network import zenoh_reason
 from comms.validation import MessageBounds
-from comms.wire import RECORDER_SYSID, FleetWire, split_frames
+from comms.wire import GCS_SYSID, RECORDER_SYSID, FleetWire, split_frames
 from comms.zenoh_bus import ZenohBus
 from fleet.build import RunOptions, leader_trajectory
 from fleet.child_logs import ChildLogs
@@ -45,6 +45,7 @@ from fleet.errors import FleetError
 from fleet.fleet_signing import FleetKey, fleet_key, signing_metrics
 from fleet.run import RunResult, run_metrics, scenario_constants
 from fleet.link_options import settings_scenario
+from fleet.outages import OutageLog, exit_description
 from fleet.link_rates import scenario_link_plan
 from fleet.links import links_report
 from fleet.scenario import load_scenario
@@ -119,16 +120,6 @@ def physics_done(children: list[Child]) -> bool:
     return children[0].process is not None and children[0].process.poll() is not None
 
 
-def exit_description(returncode: int) -> str:
-    """'exited with code 2', 'was killed by SIGKILL' (Popen gives -N for a process ended by signal N)."""
-    if returncode >= 0:
-        return f"exited with code {returncode}"
-    try:
-        return f"was killed by {signal.Signals(-returncode).name}"
-    except ValueError:
-        return f"was killed by signal {-returncode}"
-
-
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -183,7 +174,8 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
         raw = raw_bus.subscribe(f"fleet/{options.fleet_id}/**")
         recorder = Recorder(
             [RecordedVehicle(v.name, v.kind, v.sysid, tuple(v.formation_offset_m)) for v in scenario.vehicles],
-            leader_trajectory(scenario), scenario.known_model.usv_hand_point_distance_m, options.fleet_id)
+            leader_trajectory(scenario), scenario.known_model.usv_hand_point_distance_m, options.fleet_id,
+            telemetry_max_age_s=scenario.failsafe.actuator_timeout_s)
         collator = TickCollator(set(kinds), scenario.time.control_period_s,
                                 telemetry_wait_ticks=REALTIME_TELEMETRY_WAIT_TICKS if realtime else None)
         last_tick = int(round(duration_s / scenario.time.control_period_s))
@@ -192,18 +184,24 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
                                              stderr=logs.stderr(child.name), env={**os.environ, "PYTHONUNBUFFERED": "1", **signing.child_env})
         started = time.monotonic()
         grace_deadline = None
-        outages: dict[str, dict] = {}
+        outages = OutageLog()
+        sysids = {**{v.name: v.sysid for v in scenario.vehicles}, "gcs": GCS_SYSID}
         while collator.next_tick <= last_tick and not stop.is_set():
             raw.wait(lambda pending: len(pending) > 0, 0.2)
             for key, payload in raw.drain():
                 frames.add([payload])
                 stream = key.rsplit("/", 1)[-1]
-                if stream not in (keys.STATE, keys.TELEMETRY, keys.FENCE):
+                if stream not in (keys.STATE, keys.TELEMETRY, keys.FENCE, keys.LEADER):
                     continue
                 try:
                     message = wire.decode_verified(payload, key)
                 except ValueError:
                     continue  # unreadable: the tlog keeps what it could split, the recorder skips it
+                if stream in (keys.TELEMETRY, keys.LEADER):
+                    outages.heard(GCS_SYSID if stream == keys.LEADER else message.sysid, message.time_s,
+                                  time.monotonic())
+                if stream == keys.LEADER:
+                    continue
                 if stream == keys.FENCE:
                     for centre in message.centres_m:
                         obstacle_since.setdefault(tuple(centre), collator.next_tick * scenario.time.control_period_s)
@@ -214,9 +212,7 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
             now = time.monotonic()
             for c in children[1:]:
                 if c.name not in outages and c.process.poll() is not None and c.process.returncode < 0:
-                    outages[c.name] = {"process": c.name, "ended_by": exit_description(c.process.returncode),
-                                       "sim_time_s": collator.next_tick * scenario.time.control_period_s,
-                                       "launcher_wall_s": now - started}
+                    outages.ended(c.name, sysids[c.name], c.process.returncode, now, started)
             if grace_deadline is None and any(c.process.poll() is not None and c.name not in outages
                                               for c in children):
                 grace_deadline = now + GRACE_S  # a child has ended: what is in flight may still arrive
@@ -242,7 +238,8 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
         session.close()
     if stop.is_set():
         raise KeyboardInterrupt
-    failed = [c for c in children if c.name not in outages and c.process.returncode not in (0, -signal.SIGINT, 130)]
+    failed = [c for c in children
+              if c.name not in outages and c.process.returncode not in (0, -signal.SIGINT, 130)]
     if failed:
         details = "; ".join(f"{c.name} {exit_description(c.process.returncode)}"
                             + (f": {c.stderr.strip()[-300:]}" if c.stderr.strip() else "") for c in failed)
@@ -266,7 +263,7 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
                    actuator_timeouts=physics_counters["actuator_timeouts"],
                    launcher_wall_time_s=wall_s, physics_transport=physics_counters["transport"],
                    tlog_frames=tlog.frames if tlog is not None else None,
-                   vehicles=vehicle_reports, process_outages=list(outages.values()),
+                   vehicles=vehicle_reports, process_outages=outages.records(),
                    frames_by_source=frames.links(metrics["sim_time_s"]),
                    signing=signing_metrics(signing, wire.rejections(), {
                        "physics": physics_counters.get("signing", {}),

@@ -32,8 +32,12 @@ class RecordedVehicle:
 
 class Recorder:
     def __init__(self, vehicles: list[RecordedVehicle], leader: LeaderTrajectory, hand_point_distance_m: float,
-                 fleet_id: str) -> None:
+                 fleet_id: str, telemetry_max_age_s: float = math.inf) -> None:
+        """A vehicle's last telemetry stands for the ticks it computed nothing (its commands are held by the
+        actuators) until it is ``telemetry_max_age_s`` old: from then on (a dead controller, whose actuators
+        have gone idle) the vehicle's command is NaN and its mode -1."""
         self.vehicles = vehicles
+        self.telemetry_max_age_s = telemetry_max_age_s
         self.index = {v.sysid: i for i, v in enumerate(vehicles)}
         self.leader = leader
         self.hand_point_distance_m = hand_point_distance_m
@@ -57,6 +61,8 @@ class Recorder:
         for v in self.vehicles:
             st = self._states.get(v.sysid)
             tel = self._telemetry.get(v.sysid)
+            if tel is not None and time_s - tel.time_s > self.telemetry_max_age_s:
+                tel = None
             row.append((self._pose(st), tel))
         self._rows.append((time_s, leader, row))
 

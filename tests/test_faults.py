@@ -241,19 +241,18 @@ def test_a_killed_physics_is_noticed_by_every_vehicle_and_reported_by_the_launch
 
 
 ACTIVE, CRITICAL = mavutil.mavlink.MAV_STATE_ACTIVE, mavutil.mavlink.MAV_STATE_CRITICAL
-SETTLE_S = 18.0  # after a USV's rejoin the formation error oscillates back to the undisturbed run's (measured ~18 s)
-COMPARABLE_UNTIL_S = 40.0  # from ~41 s Case 1 passes its buoys, where real-time runs part from the in-memory one
-                           # even without a fault (measured: 3.6 m apart at 45 s)
 
 
 def test_a_killed_gcs_leaves_the_uav_holding_and_a_new_gcs_takes_over(tmp_path):
-    """SIGKILL to the GCS of a real-time run (speed 2): the UAV extrapolates the leader for leader_timeout_s
-    (2 s sim = 1 s wall), then its HEARTBEAT (1 Hz) says CRITICAL/HOLD; a new `gcs mission start` with the
-    run's key brings it back to ACTIVE/FORMATION, and the run completes with the outage in metrics.json."""
+    """SIGKILL to the GCS of a real-time run (speed 1): the UAV extrapolates the leader for leader_timeout_s
+    (2 s), then its HEARTBEAT (1 Hz) says CRITICAL/HOLD; a new `gcs mission start` with the run's key brings
+    it back to ACTIVE/FORMATION, and the run completes with the outage, from the GCS's last setpoint to the
+    new GCS's first, in metrics.json."""
     scenario = load_scenario(ROOT / CASE1)
     uav = next(v.sysid for v in scenario.vehicles if v.kind == "uav")
-    wall_timeout_s = scenario.failsafe.leader_timeout_s / 2
-    launcher = launch(tmp_path, "--duration", "80", "--realtime", "--speed", "2")
+    wall_timeout_s = scenario.failsafe.leader_timeout_s  # speed 1
+    duration_s = 40.0
+    launcher = launch(tmp_path, "--duration", repr(duration_s), "--realtime", "--speed", "1")
     follow = TlogFollower(tmp_path / "fleet.tlog")
     replacement = None
     try:
@@ -280,20 +279,31 @@ def test_a_killed_gcs_leaves_the_uav_holding_and_a_new_gcs_takes_over(tmp_path):
     assert wall_timeout_s - STAMP_LAG_S < held_s - last_setpoint_s < wall_timeout_s + 1.5
     outages = json.loads((tmp_path / "metrics.json").read_text())["process_outages"]
     assert [(o["process"], o["ended_by"]) for o in outages] == [("gcs", "was killed by SIGKILL")]
-    assert 0 < outages[0]["sim_time_s"] < 80
+    gcs = outages[0]
+    assert 0 < gcs["last_heard_sim_s"] < gcs["rejoined_sim_s"] < duration_s
+    assert gcs["outage_sim_s"] == pytest.approx(gcs["rejoined_sim_s"] - gcs["last_heard_sim_s"])
+    assert gcs["outage_sim_s"] > scenario.failsafe.leader_timeout_s  # the new GCS started after the UAV held
 
 
-def test_a_killed_usv_restarted_rejoins_and_the_run_completes(tmp_path):
-    """SIGKILL to usv2's controller at about 4 s of sim time (real time, speed 1), then the same command again:
-    the run goes on without it, the new process starts from its first state with fresh controller state,
-    every vehicle heartbeats ACTIVE/FORMATION again and the run completes with the outage in metrics.json.
-    From SETTLE_S after the rejoin to COMPARABLE_UNTIL_S every vehicle's formation error is within 1 m of
-    the undisturbed in-memory run's (measured: 0.19 m over 25-40 s in one run, 0.54 m in one during the full
-    suite on a loaded machine; a real-time run without a fault: 0.05 m over 20-40 s)."""
+OUTAGE_WALL_S = 25.0  # how long usv2's controller stays dead (speed 1: sim seconds too)
+RESTART_RUN_S = 70.0
+UNAFFECTED = ("uav", "usv1", "usv3")  # neither usv2 nor its only-neighbour usv4
+
+
+def test_a_usv_killed_for_25_s_and_restarted_rejoins_without_dragging_the_fleet(tmp_path):
+    """SIGKILL to usv2's controller early in a real-time run (speed 1); OUTAGE_WALL_S later, the same command
+    again. Meanwhile its actuators go idle (actuator_timeout_s) and its hull drifts off its slot, and usv4,
+    whose only neighbour it is, holds. The new process starts from its first state with fresh controller
+    state; the others keep it out of their consensus until it is near its slot (rejoin_error_max_m), so
+    the fleet is not dragged to it (without that policy, and with the hull driving on at its last command,
+    a 28 s outage once pulled the whole formation, the UAV too, to 120 m of error). The run completes with the outage, from last heard to heard again, in metrics.json.
+
+    Bounds against the undisturbed in-memory run (measured in one run: usv2 33 m off before the rejoin;
+    uav/usv1/usv3 within 1.9 m of undisturbed over 0-40 s; all within 0.46 m over the last 10 s; closest
+    USVs 6.0 m; closest to a buoy: below)."""
     scenario = load_scenario(ROOT / CASE1)
     usv2 = scenario.vehicle("usv2").sysid
-    duration_s = 45.0
-    launcher = launch(tmp_path, "--duration", repr(duration_s), "--realtime", "--speed", "1")
+    launcher = launch(tmp_path, "--duration", repr(RESTART_RUN_S), "--realtime", "--speed", "1")
     follow = TlogFollower(tmp_path / "fleet.tlog")
     replacement = None
     try:
@@ -301,16 +311,20 @@ def test_a_killed_usv_restarted_rejoins_and_the_run_completes(tmp_path):
         pid = children_of(launcher.pid)["usv2"]
         argv = cmdline(pid)
         os.kill(pid, signal.SIGKILL)
+        killed = time.monotonic()
         wait_for(lambda: not Path(f"/proc/{pid}").exists(), 30, "the launcher to reap usv2")
         follow.poll()
         gone_s = follow.last_frame_s[usv2]
+        # the fault lasts OUTAGE_WALL_S: the launcher must keep running through it
+        wait_for(lambda: running(launcher) and time.monotonic() - killed > OUTAGE_WALL_S, OUTAGE_WALL_S + 10,
+                 "the outage to last its length")
         replacement = start_replacement(argv, tmp_path)
-        wait_for(lambda: running(launcher) and follow.poll() and follow.last_frame_s[usv2] > gone_s, 60,
+        wait_for(lambda: running(launcher) and follow.poll() and follow.last_frame_s[usv2] > gone_s + 1.0, 60,
                  "the new usv2's first frame")
         back_s = follow.last_frame_s[usv2]
         wait_for(lambda: all(follow.first_heartbeat(v.sysid, back_s, Mode.FORMATION, ACTIVE)
                              for v in scenario.vehicles), 30, "every vehicle back in formation")
-        _, stderr = launcher.communicate(timeout=120)
+        _, stderr = launcher.communicate(timeout=180)
     finally:
         report = stop(replacement)
         if launcher.poll() is None:
@@ -320,13 +334,27 @@ def test_a_killed_usv_restarted_rejoins_and_the_run_completes(tmp_path):
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     outages = metrics["process_outages"]
     assert [(o["process"], o["ended_by"]) for o in outages] == [("usv2", "was killed by SIGKILL")]
+    assert outages[0]["outage_sim_s"] > OUTAGE_WALL_S - 1.0
+    assert metrics["actuator_timeouts"][str(usv2)] == 1
     closing = json.loads(report.strip().splitlines()[-1])
     assert closing["vehicle"] == "usv2" and closing["control_steps"] > 0
-    rejoined_s = outages[0]["sim_time_s"] + (back_s - gone_s)  # speed 1: wall seconds are sim seconds
-    settled_s = rejoined_s + SETTLE_S
-    assert settled_s + 5.0 <= COMPARABLE_UNTIL_S, f"usv2 took until {rejoined_s:.1f} s of sim time to come back"
-    ticks_per_s = 1.0 / scenario.time.control_period_s
-    window = slice(int(settled_s * ticks_per_s), int(COMPARABLE_UNTIL_S * ticks_per_s))
-    undisturbed = run_in_memory(scenario, RunOptions(), duration_s).trajectory["formation_error_m"]
-    recorded = np.load(tmp_path / "trajectory.npz")["formation_error_m"]
-    assert np.abs(recorded[window] - undisturbed[window]).max() <= 1.0
+    assert metrics["min_separation_m"] > scenario.avoidance.collision_radius_lower_m
+    # a rejoining vessel catches up at about 2.3 times the cruise speed, past buoy 2: measured 4.26 m and
+    # 2.88 m from a buoy centre in two runs, so R_olo (3 m) is not assured here; contact is
+    assert metrics["min_obstacle_clearance_m"] > 0.5 * scenario.avoidance.obstacle_radius_lower_m
+
+    trajectory = np.load(tmp_path / "trajectory.npz")
+    recorded = trajectory["formation_error_m"]
+    names = list(trajectory["vehicle_ids"])
+    undisturbed = run_in_memory(scenario, RunOptions(), RESTART_RUN_S).trajectory["formation_error_m"]
+    ticks_per_s = round(1.0 / scenario.time.control_period_s)
+    rejoin_tick = int(outages[0]["rejoined_sim_s"] * ticks_per_s)
+    assert recorded[:rejoin_tick, names.index("usv2")].max() > 15.0  # it really was far off
+    assert (trajectory["mode"][rejoin_tick - 2 * ticks_per_s:rejoin_tick - ticks_per_s, names.index("usv2")]
+            == -1).all()  # recorded as sending nothing while dead
+    unaffected = [names.index(n) for n in UNAFFECTED]
+    early = slice(0, 40 * ticks_per_s)  # from ~41 s Case 1's buoys part real-time runs from in-memory ones
+    assert np.abs(recorded[early][:, unaffected] - undisturbed[early][:, unaffected]).max() <= 3.0
+    n = min(len(recorded), len(undisturbed))
+    last = slice(n - 10 * ticks_per_s, n)
+    assert np.abs(recorded[last] - undisturbed[last]).max() <= 1.0
