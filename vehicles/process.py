@@ -76,6 +76,8 @@ def run(args: argparse.Namespace) -> int:
     name = _vehicle_name(scenario, args)
     node = build_vehicle(scenario, name, args.fleet_id, args.gains, args.controller, not args.no_quantization)
     me = scenario.vehicle(name)
+    stored_fence = [tuple(o.position_m) for o in scenario.obstacles if o.appear_at_s == 0.0]
+    node.set_obstacles(stored_fence)  # as an autopilot keeps its fence in storage: a restarted one starts with it
     kinds = {v.sysid: v.kind for v in scenario.vehicles}
     period = scenario.time.control_period_s
     inbox = LockstepInbox(
@@ -96,7 +98,7 @@ def run(args: argparse.Namespace) -> int:
         radio_key = keys.vehicle_key(args.fleet_id, me.sysid, keys.RADIO)
         radio_period_s, radio_due_s = 1.0 / scenario.links.radio_status_rate_hz, None
         fence = FenceReceiver(me.sysid, COMPONENT_ID, radius_m=scenario.avoidance.obstacle_radius_lower_m,
-                              fence=[tuple(o.position_m) for o in scenario.obstacles if o.appear_at_s == 0.0],
+                              fence=stored_fence,
                               on_fence=lambda centres: _fence_changed(proc, node, args.fleet_id, centres))
         proc.system_status = MAV_STATE_ACTIVE
         while not proc.stopping.is_set():
