@@ -71,5 +71,9 @@ class OutageLog:
         self.outages[name] = Outage(name, sysid, exit_description(returncode), now_wall_s - started_wall_s,
                                     self.newest_sim_s.get(sysid), now_wall_s + SETTLE_S)
 
+    def down(self) -> set[int]:
+        """The sysids whose process ended and has not been heard again."""
+        return {o.sysid for o in self.outages.values() if o.rejoined_sim_s is None}
+
     def records(self) -> list[dict]:
         return [o.record() for o in self.outages.values()]

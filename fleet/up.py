@@ -79,7 +79,9 @@ class TickCollator:
     skips states) a tick is also released once states that many ticks newer
     have arrived, even when one of its own messages never came; the recorder
     then keeps that vehicle's last state and telemetry for it (one missing
-    state had stalled a loaded real-time recording at tick 325 of 4001)."""
+    state had stalled a loaded real-time recording at tick 325 of 4001).
+
+    A vehicle in ``silent`` (its process is down) is not waited for."""
 
     sysids: set[int]
     period_s: float
@@ -89,6 +91,7 @@ class TickCollator:
     newest_state_tick: int = -1
     newest_telemetry_tick: dict[int, int] = field(default_factory=dict)
     finished: bool = False
+    silent: set[int] = field(default_factory=set)  # vehicles whose process is down: no telemetry to wait for
 
     def add(self, messages: list[Message]) -> None:
         for m in messages:
@@ -105,7 +108,8 @@ class TickCollator:
             msgs = self.pending.get(self.next_tick, [])
             states = {m.sysid for m in msgs if isinstance(m, (UsvStateMsg, UavStateMsg))}
             telemetry = {m.sysid for m in msgs if isinstance(m, ControllerTelemetry)}
-            done = all(s in telemetry or self.newest_telemetry_tick.get(s, -1) > self.next_tick for s in self.sysids)
+            done = all(s in telemetry or s in self.silent or self.newest_telemetry_tick.get(s, -1) > self.next_tick
+                       for s in self.sysids)
             waited = self.finished or (self.telemetry_wait_ticks is not None
                                        and self.newest_state_tick - self.next_tick >= self.telemetry_wait_ticks)
             # real time: a tick a state never came for is released once newer states are in (never past them)
@@ -213,6 +217,7 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
             for c in children[1:]:
                 if c.name not in outages and c.process.poll() is not None and c.process.returncode < 0:
                     outages.ended(c.name, sysids[c.name], c.process.returncode, now, started)
+            collator.silent = outages.down()
             if grace_deadline is None and any(c.process.poll() is not None and c.name not in outages
                                               for c in children):
                 grace_deadline = now + GRACE_S  # a child has ended: what is in flight may still arrive
@@ -261,6 +266,7 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
     metrics.update(transport="zenoh", clock="realtime" if realtime else "lockstep",
                    lockstep_deadline_misses=physics_counters["lockstep_deadline_misses"],
                    actuator_timeouts=physics_counters["actuator_timeouts"],
+                   lockstep_absences=physics_counters["lockstep_absences"],
                    launcher_wall_time_s=wall_s, physics_transport=physics_counters["transport"],
                    tlog_frames=tlog.frames if tlog is not None else None,
                    vehicles=vehicle_reports, process_outages=outages.records(),

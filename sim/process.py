@@ -4,7 +4,9 @@
 
 Lockstep: a tick advances once every vehicle's command stamped with that tick
 has arrived, or when ``--deadline-ms`` of wall time has passed (the actuator
-then holds its last command and the miss is counted). Real time: the clock
+then holds its last command and the miss is counted); a vehicle that let the
+deadline pass is not waited for again until a command of it arrives
+(comms.presence: a dead controller must not cost the deadline every tick). Real time: the clock
 follows the wall clock times ``--speed``; commands are whatever arrived.
 Before the first tick it waits for a HEARTBEAT from every vehicle and the GCS.
 At the end it prints one JSON line with its counters.
@@ -23,6 +25,7 @@ from comms import keys
 from comms.cli import OneLineParser, positive_float
 from comms.messages import ActuatorCommand
 from comms.network import NetworkConfigError, NetworkOpenError, add_network_arguments
+from comms.presence import Presence
 from comms.runtime import MAV_STATE_ACTIVE, PHYSICS_DEADLINE_MS, ProcessBus, add_clock_arguments
 from comms.validation import MessageBounds
 from comms.wire import GCS_SYSID, PHYSICS_SYSID, HeartbeatMsg
@@ -66,6 +69,7 @@ def run(args: argparse.Namespace) -> dict:
         node.system_status = MAV_STATE_ACTIVE
         node.heartbeat(force=True)
         started = time.perf_counter()
+        presence = Presence()
         for key, msg in physics.states():
             node.bus.publish(key, msg)
         for _ in range(ticks):
@@ -75,8 +79,15 @@ def run(args: argparse.Namespace) -> dict:
             if args.realtime:
                 _sleep_until(started + (t + physics.dt_s) / args.speed, node)
             else:
-                commands.wait(lambda pending, t=t: _all_stamped(pending, t, kinds), args.deadline_ms / 1000.0)
+                waited = [s for s in kinds if presence.waits_for(s)]
+                commands.wait(lambda pending, t=t: _all_stamped(pending, t, waited), args.deadline_ms / 1000.0)
             received = commands.drain()
+            if not args.realtime:
+                stamped = _stamped(received, t)
+                presence.gave_up_on(s for s in waited if s not in stamped)
+                for m in received:
+                    if isinstance(m, ActuatorCommand):
+                        presence.heard(m.sysid)
             for key, msg in physics.step(received if links is None else links.filter(received, t)):
                 node.bus.publish(key, msg)
             node.heartbeat()
@@ -87,6 +98,7 @@ def run(args: argparse.Namespace) -> dict:
             "ticks": physics.tick,
             "lockstep_deadline_misses": sum(v.missed_commands for v in physics.vehicles.values()),
             "actuator_timeouts": physics.actuator_timeouts(),
+            "lockstep_absences": presence.report(),
             "transport": node.bus.totals(),
             "signing": node.signing_report(),
             "links": {} if links is None else links.report(),
@@ -105,9 +117,13 @@ def wait_for_heartbeats(node: ProcessBus, sub: ZenohSubscription, expected: set[
     return expected - heard
 
 
-def _all_stamped(pending, t: float, kinds) -> bool:
-    have = {m.sysid for m in pending if isinstance(m, ActuatorCommand) and abs(m.time_s - t) < 1e-7}
-    return len(have) >= len(kinds) and all(s in have for s in kinds)
+def _stamped(pending, t: float) -> set[int]:
+    return {m.sysid for m in pending if isinstance(m, ActuatorCommand) and abs(m.time_s - t) < 1e-7}
+
+
+def _all_stamped(pending, t: float, sysids) -> bool:
+    have = _stamped(pending, t)
+    return len(have) >= len(sysids) and all(s in have for s in sysids)
 
 
 def _sleep_until(wall_target: float, node: ProcessBus) -> None:

@@ -6,13 +6,18 @@ ticks before k, the leader setpoint of t_k when one is due, and the fence. Over
 a network those arrive in any order: :class:`LockstepInbox` holds back what is
 too new (a neighbour's broadcast of tick k itself) and says when a tick's
 inputs are all there. A deadline bounds the wait; what is missing then is
-simply not there, as on a lossy link.
+simply not there, as on a lossy link, and its sender is not waited for again
+until it is heard (comms.presence: a dead neighbour or GCS must not cost the
+deadline every tick).
 """
 
 from __future__ import annotations
 
 from comms.messages import LeaderSetpoint, Message, ObstacleSet, PositionBroadcast
+from comms.presence import Presence
 from comms.schedule import is_due, tick_of
+
+LEADER = "leader"  # the peer that sends leader setpoints, for Presence
 
 
 class LockstepInbox:
@@ -29,6 +34,7 @@ class LockstepInbox:
         self.newest_broadcast_tick: dict[int, int] = {}
         self.newest_leader_tick = -1
         self.have_fence = False
+        self.presence = Presence()
 
     def add(self, messages: list[Message]) -> None:
         for m in messages:
@@ -38,8 +44,10 @@ class LockstepInbox:
                 k = tick_of(m.time_s, self.period_s)
                 if k > self.newest_broadcast_tick.get(m.sysid, -1):
                     self.newest_broadcast_tick[m.sysid] = k
+                self.presence.heard(m.sysid)
             elif isinstance(m, LeaderSetpoint):
                 self.newest_leader_tick = max(self.newest_leader_tick, tick_of(m.time_s, self.period_s))
+                self.presence.heard(LEADER)
             elif isinstance(m, ObstacleSet):
                 self.have_fence = True
             self.held.append(m)
@@ -53,16 +61,24 @@ class LockstepInbox:
         return max(times) if newest else min(times)
 
     def missing(self, time_s: float) -> list[str]:
-        """What tick ``time_s`` still lacks (empty when it can be computed)."""
+        """What tick ``time_s`` still lacks (empty when it can be computed), from the peers still waited for."""
+        return [what for what, _ in self._lacking(time_s)]
+
+    def give_up(self, time_s: float) -> None:
+        """The deadline of tick ``time_s`` has passed: stop waiting for the peers it still lacks."""
+        self.presence.gave_up_on(peer for _, peer in self._lacking(time_s) if peer is not None)
+
+    def _lacking(self, time_s: float) -> list[tuple[str, object]]:
         k = tick_of(time_s, self.period_s)
-        lacking = []
+        wait = self.presence.waits_for
+        lacking: list[tuple[str, object]] = []
         if not self.have_fence:
-            lacking.append("fence")
-        if self.pinned and is_due(k, self.leader_every) and self.newest_leader_tick < k:
-            lacking.append("leader")
+            lacking.append(("fence", None))
+        if self.pinned and is_due(k, self.leader_every) and self.newest_leader_tick < k and wait(LEADER):
+            lacking.append(("leader", LEADER))
         if k >= 1 and is_due(k - 1, self.broadcast_every):
-            lacking += [f"position of {s}" for s in sorted(self.broadcasters)
-                        if self.newest_broadcast_tick.get(s, -1) < k - 1]
+            lacking += [(f"position of {s}", s) for s in sorted(self.broadcasters)
+                        if self.newest_broadcast_tick.get(s, -1) < k - 1 and wait(s)]
         return lacking
 
     def take(self, time_s: float) -> list[Message]:

@@ -87,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
     links = node_links(scenario, args.seed, me.sysid, args.signing)
     node.warm_up()
     misses = 0
+    first_state_s = None
     timing = ControlTiming(period, args.speed if args.realtime else None)
     physics = PhysicsWatch(scenario.failsafe.physics_timeout_s)
     with ProcessBus(args, args.fleet_id, me.sysid, kinds, MAV_TYPES[me.kind],
@@ -117,8 +118,13 @@ def run(args: argparse.Namespace) -> int:
                     proc.heartbeat(force=True)
                 continue
             physics.state_seen(time.monotonic())
+            if first_state_s is None:
+                first_state_s = t
+                if t > 0.0:
+                    inbox.have_fence = True  # joined a running fleet (restarted): the stored fence is in force
             if not args.realtime and not _wait_complete(inbox, subs, t, args.deadline_ms / 1000.0):
                 misses += 1
+                inbox.give_up(t)
             timing.record(t, time.perf_counter())
             heard = inbox.take(t)
             for key, msg in node.step(heard if links is None else links.filter(heard, t), t):
@@ -129,7 +135,8 @@ def run(args: argparse.Namespace) -> int:
                 radio_due_s = t + radio_period_s - 0.5 * period
             proc.custom_mode = int(Mode.HOLD if node.failsafe else node.mode)
             proc.system_status = MAV_STATE_CRITICAL if node.failsafe else MAV_STATE_ACTIVE
-    report = {"vehicle": name, "lockstep_input_misses": misses, **timing.summary(), "transport": proc.bus.totals(),
+    report = {"vehicle": name, "lockstep_input_misses": misses, "lockstep_absences": inbox.presence.report(),
+              **timing.summary(), "transport": proc.bus.totals(),
               "signing": proc.signing_report(), **physics.report()}
     if links is not None:
         report["links"] = links.report()
