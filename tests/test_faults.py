@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from helpers import CASE1, ROOT, run_key_file
 from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mavlink2
 
 from comms.modes import Mode
 from comms.signing_key import ENV_KEY, ENV_KEY_FILE
@@ -29,6 +30,7 @@ from fleet.up import free_port
 pytestmark = pytest.mark.slow
 
 MAGIC_V2 = 0xFD
+ODOMETRY = mavlink2.MAVLINK_MSG_ID_ODOMETRY
 SIGNED = 0x01
 STAMP_BYTES = 8
 STAMP_LAG_S = 0.5  # how much later than its sender the launcher may stamp a frame in the tlog (a loaded machine)
@@ -59,6 +61,7 @@ class TlogFollower:
         self.offset = 0
         self.last_frame_s: dict[int, float] = {}
         self.heartbeats: list[tuple[float, int, int, int]] = []
+        self.physics_sim_s = 0.0  # the newest state's sim time (ODOMETRY time_usec, the first payload field)
 
     def poll(self) -> int:
         """Read what was added; return how many bytes have been read in all."""
@@ -76,7 +79,11 @@ class TlogFollower:
             stamp_s = int.from_bytes(data[at:frame], "big") / 1e6
             sysid = data[frame + 5]
             self.last_frame_s[sysid] = stamp_s
-            if int.from_bytes(data[frame + 7:frame + 10], "little") == 0:  # HEARTBEAT, its payload zero-trimmed
+            msgid = int.from_bytes(data[frame + 7:frame + 10], "little")
+            if msgid == ODOMETRY and sysid == PHYSICS_SYSID:
+                usec = data[frame + 10:frame + 10 + data[frame + 1]][:8].ljust(8, b"\0")
+                self.physics_sim_s = max(self.physics_sim_s, int.from_bytes(usec, "little") / 1e6)
+            if msgid == 0:  # HEARTBEAT, its payload zero-trimmed
                 payload = data[frame + 10:frame + 10 + data[frame + 1]].ljust(9, b"\0")
                 self.heartbeats.append((stamp_s, sysid, int.from_bytes(payload[:4], "little"), payload[7]))
             at = frame + size
@@ -300,7 +307,7 @@ def test_a_usv_killed_for_25_s_and_restarted_rejoins_without_dragging_the_fleet(
 
     Bounds against the undisturbed in-memory run (measured in one run: usv2 33 m off before the rejoin;
     uav/usv1/usv3 within 1.9 m of undisturbed over 0-40 s; all within 0.46 m over the last 10 s; closest
-    USVs 6.0 m; closest to a buoy: below)."""
+    USVs 6.0 m; closest to a buoy 3.78 m)."""
     scenario = load_scenario(ROOT / CASE1)
     usv2 = scenario.vehicle("usv2").sysid
     launcher = launch(tmp_path, "--duration", repr(RESTART_RUN_S), "--realtime", "--speed", "1")
@@ -339,9 +346,9 @@ def test_a_usv_killed_for_25_s_and_restarted_rejoins_without_dragging_the_fleet(
     closing = json.loads(report.strip().splitlines()[-1])
     assert closing["vehicle"] == "usv2" and closing["control_steps"] > 0
     assert metrics["min_separation_m"] > scenario.avoidance.collision_radius_lower_m
-    # a rejoining vessel catches up at about 2.3 times the cruise speed, past buoy 2: measured 4.26 m and
-    # 2.88 m from a buoy centre in two runs, so R_olo (3 m) is not assured here; contact is
-    assert metrics["min_obstacle_clearance_m"] > 0.5 * scenario.avoidance.obstacle_radius_lower_m
+    # the new process starts with its stored fence (it catches up past buoy 2 at about 2.3 times the cruise
+    # speed; before it had the fence, it passed 2.88 m and 2.67 m from the buoy)
+    assert metrics["min_obstacle_clearance_m"] > scenario.avoidance.obstacle_radius_lower_m
 
     trajectory = np.load(tmp_path / "trajectory.npz")
     recorded = trajectory["formation_error_m"]
@@ -358,3 +365,48 @@ def test_a_usv_killed_for_25_s_and_restarted_rejoins_without_dragging_the_fleet(
     n = min(len(recorded), len(undisturbed))
     last = slice(n - 10 * ticks_per_s, n)
     assert np.abs(recorded[last] - undisturbed[last]).max() <= 1.0
+
+
+LOCKSTEP_RUN_S = 40.0
+LOCKSTEP_OUTAGE_SIM_S = 5.0  # 500 ticks: at one physics deadline (1 s) a tick that alone would take 500 s
+
+
+def test_a_lockstep_run_goes_on_without_a_killed_usv_at_full_rate_and_takes_it_back(tmp_path):
+    """Lockstep (the default clock), SIGKILL to usv2: the physics and every vehicle give up waiting for it after
+    one deadline (comms.presence) instead of paying the deadline at every tick, so the fleet runs
+    LOCKSTEP_OUTAGE_SIM_S on without it within a minute; the same command started again is waited for
+    again from its first command. The run completes with the outage and one absence of usv2 in the
+    counters and the formation back together at the end."""
+    scenario = load_scenario(ROOT / CASE1)
+    usv2 = scenario.vehicle("usv2").sysid
+    launcher = launch(tmp_path, "--duration", repr(LOCKSTEP_RUN_S))
+    follow = TlogFollower(tmp_path / "fleet.tlog")
+    replacement = None
+    try:
+        wait_for(lambda: launcher.poll() is None and follow.poll() > 1_000_000, 90, "the fleet to run for a while")
+        pid = children_of(launcher.pid)["usv2"]
+        argv = cmdline(pid)
+        os.kill(pid, signal.SIGKILL)
+        wait_for(lambda: not Path(f"/proc/{pid}").exists(), 30, "the launcher to reap usv2")
+        follow.poll()
+        gone_s, killed_sim_s = follow.last_frame_s[usv2], follow.physics_sim_s
+        wait_for(lambda: running(launcher) and follow.poll() and follow.physics_sim_s > killed_sim_s
+                 + LOCKSTEP_OUTAGE_SIM_S, 60, f"the fleet to run {LOCKSTEP_OUTAGE_SIM_S} s of sim time without usv2")
+        replacement = start_replacement(argv, tmp_path)
+        wait_for(lambda: running(launcher) and follow.poll() and follow.last_frame_s[usv2] > gone_s + 1.0, 60,
+                 "the new usv2's first frame")
+        _, stderr = launcher.communicate(timeout=180)
+    finally:
+        stop(replacement)
+        if launcher.poll() is None:
+            os.killpg(launcher.pid, signal.SIGKILL)
+            launcher.communicate(timeout=30)
+    assert launcher.returncode == 0, stderr
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    outage = metrics["process_outages"][0]
+    assert (outage["process"], outage["ended_by"]) == ("usv2", "was killed by SIGKILL")
+    assert outage["outage_sim_s"] > LOCKSTEP_OUTAGE_SIM_S
+    assert 1 <= metrics["lockstep_absences"][str(usv2)] <= 3  # 1 for the kill; a slow first tick of the new one
+    assert all(1 <= r["lockstep_absences"][str(usv2)] <= 3 for n, r in metrics["vehicles"].items() if n != "usv2")
+    assert metrics["actuator_timeouts"][str(usv2)] == 1
+    assert metrics["formation_error_final_max_m"] < 1.0
