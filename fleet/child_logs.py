@@ -40,7 +40,7 @@ class ChildLogs:
         return self._open(name, "stderr")
 
     def _open(self, name: str, stream: str) -> IO[bytes]:
-        handle = self.path(name, stream).open("wb")
+        handle = self.path(name, stream).open("ab")  # a restarted child appends to its predecessor's
         self._handles.append(handle)
         return handle
 

@@ -47,6 +47,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     up.add_argument("--access-control", action="store_true",
                     help="the router admits only the fleet's users (fresh passwords in OUT/access-control) and lets "
                          "each role put and subscribe only on its own keys (docs/security.md)")
+    up.add_argument("--restart-killed", type=cli.nonnegative_int, default=0, metavar="N",
+                    help="start a vehicle or the GCS killed by a signal again, 1 s later, up to N times each "
+                         "(default: %(default)s, never; docs/security.md#faults)")
     up.add_argument("--signing", action=argparse.BooleanOptionalAction, default=True,
                     help="MAVLink 2 signing on every link (default: on; --no-signing for tools that cannot sign)")
     up.add_argument("--signing-key-file", type=Path, default=None, metavar="FILE",
@@ -129,7 +132,8 @@ def cmd_up(args: argparse.Namespace) -> int:
           f"--mode client --connect {args.listen}{credentials}", file=sys.stderr)
     print(f"fleet {fleet_id}: {signing.describe()}", file=sys.stderr)
     result = run_distributed(args.scenario, options, args.duration, out, realtime=args.realtime, speed=args.speed,
-                             endpoint=args.listen, signing=signing, access_control=args.access_control)
+                             endpoint=args.listen, signing=signing, access_control=args.access_control,
+                             restart_killed=args.restart_killed)
     _write_run_folder(args, out, scenario, result)
     print(f"tlog:       {out / 'fleet.tlog'} ({result.metrics['tlog_frames']} frames)")
     return 0

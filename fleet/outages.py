@@ -30,6 +30,7 @@ def exit_description(returncode: int) -> str:
 @dataclass
 class Outage:
     process: str
+    pid: int
     sysid: int
     ended_by: str
     launcher_wall_s: float
@@ -41,7 +42,7 @@ class Outage:
         """The metrics.json entry: sim times in s (None: never heard again, or never heard)."""
         outage = (None if self.rejoined_sim_s is None or self.last_heard_sim_s is None
                   else self.rejoined_sim_s - self.last_heard_sim_s)
-        return {"process": self.process, "sysid": self.sysid, "ended_by": self.ended_by,
+        return {"process": self.process, "pid": self.pid, "sysid": self.sysid, "ended_by": self.ended_by,
                 "launcher_wall_s": self.launcher_wall_s, "last_heard_sim_s": self.last_heard_sim_s,
                 "rejoined_sim_s": self.rejoined_sim_s, "outage_sim_s": outage}
 
@@ -51,14 +52,15 @@ class OutageLog:
 
     def __init__(self) -> None:
         self.newest_sim_s: dict[int, float] = {}
-        self.outages: dict[str, Outage] = {}
+        self.outages: list[Outage] = []
 
-    def __contains__(self, name: str) -> bool:
-        return name in self.outages
+    def recorded(self, pid: int) -> bool:
+        """True when the process ``pid`` has ended by a signal and its outage is recorded."""
+        return any(o.pid == pid for o in self.outages)
 
     def heard(self, sysid: int, sim_time_s: float, now_wall_s: float) -> None:
         """A message stamped ``sim_time_s`` from ``sysid``: the old process's, or the first of a replacement."""
-        outage = next((o for o in self.outages.values() if o.sysid == sysid and o.rejoined_sim_s is None), None)
+        outage = next((o for o in self.outages if o.sysid == sysid and o.rejoined_sim_s is None), None)
         if outage is not None:
             if now_wall_s <= outage.settle_until_wall_s:
                 outage.last_heard_sim_s = max(outage.last_heard_sim_s or sim_time_s, sim_time_s)
@@ -66,14 +68,15 @@ class OutageLog:
                 outage.rejoined_sim_s = sim_time_s
         self.newest_sim_s[sysid] = max(self.newest_sim_s.get(sysid, sim_time_s), sim_time_s)
 
-    def ended(self, name: str, sysid: int, returncode: int, now_wall_s: float, started_wall_s: float) -> None:
-        """The process ``name`` (MAVLink system ``sysid``) ended by a signal."""
-        self.outages[name] = Outage(name, sysid, exit_description(returncode), now_wall_s - started_wall_s,
-                                    self.newest_sim_s.get(sysid), now_wall_s + SETTLE_S)
+    def ended(self, name: str, pid: int, sysid: int, returncode: int, now_wall_s: float,
+              started_wall_s: float) -> None:
+        """The process ``name`` (``pid``, MAVLink system ``sysid``) ended by a signal."""
+        self.outages.append(Outage(name, pid, sysid, exit_description(returncode), now_wall_s - started_wall_s,
+                                   self.newest_sim_s.get(sysid), now_wall_s + SETTLE_S))
 
     def down(self) -> set[int]:
         """The sysids whose process ended and has not been heard again."""
-        return {o.sysid for o in self.outages.values() if o.rejoined_sim_s is None}
+        return {o.sysid for o in self.outages if o.rejoined_sim_s is None}
 
     def records(self) -> list[dict]:
-        return [o.record() for o in self.outages.values()]
+        return [o.record() for o in self.outages]

@@ -55,6 +55,7 @@ from gcs.tlog import TlogWriter
 
 STOP_TIMEOUT_S = 10.0
 GRACE_S = 3.0
+RESTART_BACKOFF_S = 1.0  # a killed child is started again this long after the launcher saw it end (past outages.SETTLE_S)
 REALTIME_TELEMETRY_WAIT_TICKS = 50
 
 
@@ -133,7 +134,8 @@ def free_port() -> int:
 def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float | None = None,
                     out_dir: Path | None = None, realtime: bool = False, speed: float = 1.0,
                     timeout_s: float = 600.0, endpoint: str | None = None,
-                    signing: FleetKey | None = None, access_control: bool = False) -> RunResult:
+                    signing: FleetKey | None = None, access_control: bool = False,
+                    restart_killed: int = 0) -> RunResult:
     """Run the scenario as a fleet of processes; return the same result as ``run_in_memory``.
 
     The router listens on ``endpoint`` (default: a free loopback port), where
@@ -141,15 +143,17 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
     run's key (default: as ``options.signing`` says, a fresh one if none is configured).
     With ``access_control`` it admits only the users of fresh credentials written to
     ``out_dir/access-control`` and lets each put and subscribe only where its
-    role may (fleet/access_control.py); each child gets its own client file."""
+    role may (fleet/access_control.py); each child gets its own client file.
+    A vehicle or the GCS killed by a signal is started again, ``RESTART_BACKOFF_S``
+    later, up to ``restart_killed`` times each (as compose's ``restart: on-failure``)."""
     with signing if signing is not None else fleet_key(options.signing, out_dir) as run_key:
         return _run_fleet(scenario_path, options, duration_s, out_dir, realtime, speed, timeout_s, endpoint, run_key,
-                          access_control)
+                          access_control, restart_killed)
 
 
 def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | None, out_dir: Path | None,
                realtime: bool, speed: float, timeout_s: float, endpoint: str | None, signing: FleetKey,
-               access_control: bool) -> RunResult:
+               access_control: bool, restart_killed: int) -> RunResult:
     scenario = settings_scenario(load_scenario(scenario_path), options.links)
     duration_s = scenario.time.duration_s if duration_s is None else duration_s
     endpoint = endpoint or f"tcp/127.0.0.1:{free_port()}"
@@ -183,13 +187,16 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
         collator = TickCollator(set(kinds), scenario.time.control_period_s,
                                 telemetry_wait_ticks=REALTIME_TELEMETRY_WAIT_TICKS if realtime else None)
         last_tick = int(round(duration_s / scenario.time.control_period_s))
+        child_env = {**os.environ, "PYTHONUNBUFFERED": "1", **signing.child_env}
         for child in children:
             child.process = subprocess.Popen(child.argv, stdout=logs.stdout(child.name),
-                                             stderr=logs.stderr(child.name), env={**os.environ, "PYTHONUNBUFFERED": "1", **signing.child_env})
+                                             stderr=logs.stderr(child.name), env=child_env)
         started = time.monotonic()
         grace_deadline = None
         outages = OutageLog()
         sysids = {**{v.name: v.sysid for v in scenario.vehicles}, "gcs": GCS_SYSID}
+        restarts: dict[str, int] = defaultdict(int)
+        restart_due: dict[str, float] = {}
         while collator.next_tick <= last_tick and not stop.is_set():
             raw.wait(lambda pending: len(pending) > 0, 0.2)
             for key, payload in raw.drain():
@@ -215,10 +222,18 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
                 recorder.sample(tick * scenario.time.control_period_s, msgs)
             now = time.monotonic()
             for c in children[1:]:
-                if c.name not in outages and c.process.poll() is not None and c.process.returncode < 0:
-                    outages.ended(c.name, sysids[c.name], c.process.returncode, now, started)
+                if (c.process.poll() is not None and c.process.returncode < 0
+                        and not outages.recorded(c.process.pid)):
+                    outages.ended(c.name, c.process.pid, sysids[c.name], c.process.returncode, now, started)
+                    if restarts[c.name] < restart_killed:
+                        restarts[c.name] += 1
+                        restart_due[c.name] = now + RESTART_BACKOFF_S
+                if c.name in restart_due and now >= restart_due[c.name]:
+                    del restart_due[c.name]
+                    c.process = subprocess.Popen(c.argv, stdout=logs.stdout(c.name), stderr=logs.stderr(c.name),
+                                                 env=child_env)
             collator.silent = outages.down()
-            if grace_deadline is None and any(c.process.poll() is not None and c.name not in outages
+            if grace_deadline is None and any(c.process.poll() is not None and not outages.recorded(c.process.pid)
                                               for c in children):
                 grace_deadline = now + GRACE_S  # a child has ended: what is in flight may still arrive
                 if children[0].process.returncode not in (None, 0):
@@ -244,7 +259,7 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
     if stop.is_set():
         raise KeyboardInterrupt
     failed = [c for c in children
-              if c.name not in outages and c.process.returncode not in (0, -signal.SIGINT, 130)]
+              if not outages.recorded(c.process.pid) and c.process.returncode not in (0, -signal.SIGINT, 130)]
     if failed:
         details = "; ".join(f"{c.name} {exit_description(c.process.returncode)}"
                             + (f": {c.stderr.strip()[-300:]}" if c.stderr.strip() else "") for c in failed)
@@ -269,7 +284,7 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
                    lockstep_absences=physics_counters["lockstep_absences"],
                    launcher_wall_time_s=wall_s, physics_transport=physics_counters["transport"],
                    tlog_frames=tlog.frames if tlog is not None else None,
-                   vehicles=vehicle_reports, process_outages=outages.records(),
+                   vehicles=vehicle_reports, process_outages=outages.records(), process_restarts=dict(restarts),
                    frames_by_source=frames.links(metrics["sim_time_s"]),
                    signing=signing_metrics(signing, wire.rejections(), {
                        "physics": physics_counters.get("signing", {}),
