@@ -86,7 +86,7 @@ services:
     image: "uavusv-fleet:local"
     build: "."
     init: true
-    restart: "no"
+    restart: "on-failure:3"
     command:
       - "python"
       - "-m"
@@ -125,7 +125,7 @@ services:
     image: "uavusv-fleet:local"
     build: "."
     init: true
-    restart: "no"
+    restart: "on-failure:3"
     command:
       - "python"
       - "-m"
@@ -164,7 +164,7 @@ services:
     image: "uavusv-fleet:local"
     build: "."
     init: true
-    restart: "no"
+    restart: "on-failure:3"
     command:
       - "python"
       - "-m"
@@ -203,7 +203,7 @@ services:
     image: "uavusv-fleet:local"
     build: "."
     init: true
-    restart: "no"
+    restart: "on-failure:3"
     command:
       - "python"
       - "-m"
@@ -242,7 +242,7 @@ services:
     image: "uavusv-fleet:local"
     build: "."
     init: true
-    restart: "no"
+    restart: "on-failure:3"
     command:
       - "python"
       - "-m"
@@ -281,7 +281,7 @@ services:
     image: "uavusv-fleet:local"
     build: "."
     init: true
-    restart: "no"
+    restart: "on-failure:3"
     command:
       - "python"
       - "-m"

@@ -55,6 +55,10 @@ COMPOSE_FLEET_ID = "compose"
 SIGNING_ENV_FILE = "./docker/signing.env"
 SIGNING_KEYGEN = f"python -m comms.signing_key keygen {SIGNING_ENV_FILE.removeprefix('./')} --env"
 
+# A vehicle or the GCS that dies (a kill: exit 137) starts again and rejoins, as `fleet up --restart-killed 3`
+# does; the physics is the clock and does not (a new one would start at t = 0); neither does the router.
+RESTART_KILLED = "on-failure:3"
+
 _HEALTHCHECK = f"import socket; socket.create_connection(('127.0.0.1', {ROUTER_PORT}), 1).close()"
 
 
@@ -88,6 +92,7 @@ def compose_document(scenario_path_in_container: str, scenario: Scenario, option
             "volumes": [f"{host}:{scenario_path_in_container}:ro"],
             "secrets": [client_file_name(p.name)],
             "stop_signal": "SIGINT",
+            **({"restart": RESTART_KILLED} if p.role != "physics" else {}),
         }
     names = [DICTIONARY_FILE, *(client_file_name(p.name) for p in processes)]
     return {"name": f"uavusv-fleet-{scenario.name}", "services": services,

@@ -184,7 +184,8 @@ def test_clients_connect_to_the_router_explicitly(document: dict[str, Any], comp
     assert get(router_config, "scouting/multicast/enabled") is False
     assert any(f", {port})" in router["healthcheck"]["test"][-1] for port in listen_ports)
     for name, service in services.items():
-        assert service["restart"] == "no" and service["init"] is True
+        restarts = name not in (compose.ROUTER_SERVICE, "physics")  # a killed vehicle or GCS comes back
+        assert service["restart"] == ("on-failure:3" if restarts else "no") and service["init"] is True
         if name == compose.ROUTER_SERVICE:
             continue
         config = network_config(service, compose_secrets)

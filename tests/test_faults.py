@@ -410,3 +410,37 @@ def test_a_lockstep_run_goes_on_without_a_killed_usv_at_full_rate_and_takes_it_b
     assert all(1 <= r["lockstep_absences"][str(usv2)] <= 3 for n, r in metrics["vehicles"].items() if n != "usv2")
     assert metrics["actuator_timeouts"][str(usv2)] == 1
     assert metrics["formation_error_final_max_m"] < 1.0
+
+
+def test_fleet_up_restarts_a_killed_usv_once_with_restart_killed_1_and_not_twice(tmp_path):
+    """`fleet up --restart-killed 1` (lockstep): SIGKILL to usv2, the launcher starts it again 1 s later and it
+    rejoins; SIGKILL to the replacement, and with its one restart used up it stays down. The run
+    completes with both outages (the first ended by the rejoin, the second not) and one restart."""
+    scenario = load_scenario(ROOT / CASE1)
+    usv2 = scenario.vehicle("usv2").sysid
+    launcher = launch(tmp_path, "--duration", repr(LOCKSTEP_RUN_S), "--restart-killed", "1")
+    follow = TlogFollower(tmp_path / "fleet.tlog")
+    try:
+        wait_for(lambda: launcher.poll() is None and follow.poll() > 1_000_000, 90, "the fleet to run for a while")
+        first = children_of(launcher.pid)["usv2"]
+        os.kill(first, signal.SIGKILL)
+        wait_for(lambda: running(launcher) and children_of(launcher.pid).get("usv2", first) != first, 30,
+                 "the launcher to start usv2 again")
+        second = children_of(launcher.pid)["usv2"]
+        follow.poll()
+        killed_s = follow.last_frame_s[usv2]
+        wait_for(lambda: running(launcher) and follow.poll() and follow.last_frame_s[usv2] > killed_s + 1.0, 60,
+                 "the restarted usv2's first frame")
+        os.kill(second, signal.SIGKILL)
+        _, stderr = launcher.communicate(timeout=180)
+    finally:
+        if launcher.poll() is None:
+            os.killpg(launcher.pid, signal.SIGKILL)
+            launcher.communicate(timeout=30)
+    assert launcher.returncode == 0, stderr
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    outages = metrics["process_outages"]
+    assert [(o["process"], o["pid"]) for o in outages] == [("usv2", first), ("usv2", second)]
+    assert outages[0]["rejoined_sim_s"] is not None and outages[0]["rejoined_sim_s"] < outages[1]["last_heard_sim_s"]
+    assert outages[1]["rejoined_sim_s"] is None
+    assert metrics["process_restarts"] == {"usv2": 1}
