@@ -48,6 +48,11 @@ class GroundControl:
         self.leader_key = keys.fleet_key(fleet_id, keys.LEADER)
         self.fence_key = keys.fleet_key(fleet_id, keys.FENCE)
 
+    def join(self, time_s: float) -> None:
+        """Take over a running fleet at ``time_s`` (a GCS replaced): the buoys due by then are in force on the
+        vehicles already, with any an operator added, so they are not announced again."""
+        self.obstacles = [centre for centre, at_s in self.schedule if at_s <= time_s + 1e-9]
+
     def step(self, time_s: float) -> list[tuple[str, Message]]:
         """What is due at ``time_s``: the fence on tick 0, the setpoint on every leader tick."""
         tick = tick_of(time_s, self.control_period_s)

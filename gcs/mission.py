@@ -6,7 +6,8 @@ in-memory ground station would: the setpoint on each leader tick and the fence
 on the first; a buoy the scenario injects later (``appear_at_s``) it uploads to
 every vehicle with the fence mission protocol. A GCS that joins a running
 fleet (one that replaces a GCS that died) starts at the tick it first sees and
-uploads the scenario's fence as of that tick (an operator's buoys are not in it).
+leaves the fence in force on the vehicles as it is (an operator's buoys
+included); a buoy the scenario injects later it uploads as the first GCS would.
 """
 
 from __future__ import annotations
@@ -90,6 +91,7 @@ def start(args: argparse.Namespace) -> int:
                           if isinstance(m, (UsvStateMsg, UavStateMsg))), default=-1)
             if next_tick == 0 and newest > 0:
                 next_tick = newest  # joined a running fleet (a GCS replaced): the past setpoints are of no use
+                gcs.join(next_tick * period)
             while next_tick <= newest:
                 for key, msg in gcs.step(next_tick * period):
                     if isinstance(msg, ObstacleSet) and next_tick > 0:

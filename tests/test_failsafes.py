@@ -193,3 +193,21 @@ def test_the_pinned_uav_keeps_a_far_returning_usv1_out_while_it_has_the_leader(s
     _hear_on_slots(g, scenario, 1.6, ["usv1"], {"usv1": 20.0})
     assert g.consensus((0.0, 0.0), pinned=True) == []
     assert [nb.sysid for nb in g.consensus((0.0, 0.0), pinned=False)] == [usv1]
+
+
+def test_a_gcs_joining_a_running_fleet_announces_no_fence_and_later_buoys_as_the_first_would():
+    """A replacement GCS at 30 s: the buoys due by then are on the vehicles already (with an operator's, which
+    an announcement of the scenario's list would replace), so it announces none at 30 s; the buoy due at
+    40 s it announces with every buoy due by then."""
+    from comms.messages import LeaderSetpoint
+    from gcs.leader import GroundControl
+    from fleet.build import leader_trajectory
+
+    buoys = [((1.0, 1.0), 0.0), ((2.0, 2.0), 20.0), ((3.0, 3.0), 40.0)]
+    gcs = GroundControl(leader_trajectory(load_scenario(CASE1)), 10.0, buoys, "test", DT_S)
+    gcs.join(30.0)
+    at_join = gcs.step(30.0)
+    assert [type(m) for _, m in at_join] == [LeaderSetpoint]
+    assert all(not isinstance(m, ObstacleSet) for k in range(3001, 4000) for _, m in gcs.step(k * DT_S))
+    [fence] = [m for _, m in gcs.step(40.0) if isinstance(m, ObstacleSet)]
+    assert fence.centres_m == ((1.0, 1.0), (2.0, 2.0), (3.0, 3.0))
