@@ -200,3 +200,27 @@ def test_a_rogue_peer_changes_nothing_and_every_refusal_is_counted(tmp_path):
     attacked = {key.rsplit("/", 1)[-1] for key in signing["launcher_rejected_by_key"]}
     assert {"actuator", "command", "mission", "leader", "fence"} <= attacked
     assert result.metrics["physics_transport"]["signature_rejected"] > 0
+
+
+def test_the_key_is_in_no_file_of_the_run_folder(tmp_path):
+    """`fleet up --signing-key-file K`: nothing the run leaves (metrics, trajectory, tlog, figures' data, each
+    process's logs/ output) holds the key, as hex or as its 32 bytes; the folder names only its key id."""
+    import subprocess
+    import sys
+
+    key_file = tmp_path / "fleet.key"
+    secret = bytes(range(7, 39))
+    key_file.write_text(secret.hex() + "\n")
+    key_file.chmod(0o600)
+    out = tmp_path / "run"
+    done = subprocess.run([sys.executable, "-m", "fleet.cli", "up", CASE1, "--out", str(out), "--duration", "1",
+                           "--no-figures", "--listen", f"tcp/127.0.0.1:{free_port()}", "--fleet-id",
+                           f"leak{os.getpid()}", "--signing-key-file", str(key_file)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=180)
+    assert done.returncode == 0, done.stderr
+    files = [p for p in out.rglob("*") if p.is_file()]
+    assert {"metrics.json", "fleet.tlog", "physics.stderr", "usv1.stdout"} <= {p.name for p in files}
+    for path in files:
+        data = path.read_bytes()
+        assert secret not in data and secret.hex().encode() not in data.lower(), path
+    assert secret.hex() not in done.stdout + done.stderr
