@@ -25,7 +25,7 @@ def rk4_step(f, t_s: float, x: np.ndarray, u: np.ndarray, w_start: np.ndarray, w
     return x + (dt_s / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-@njit(cache=True)
+@njit  # not cached: each caller's model is a new function type, so every process added an entry to the cache
 def integrate(f, t0_s: float, x0: np.ndarray, u: np.ndarray, w: np.ndarray, p: np.ndarray, dt_s: float,
               steps: int) -> np.ndarray:
     """``steps`` RK4 steps of ``dt_s`` from ``(t0_s, x0)`` with constant ``u`` and ``w``."""
