@@ -9,6 +9,7 @@ they live in a temporary folder that :meth:`ChildLogs.collect` removes.
 
 from __future__ import annotations
 
+import subprocess
 import tempfile
 from pathlib import Path
 from typing import IO, Protocol
@@ -32,15 +33,13 @@ class ChildLogs:
     def path(self, name: str, stream: str) -> Path:
         return self.folder / f"{name}.{stream}"
 
-    def stdout(self, name: str) -> IO[bytes]:
-        """A file for the child to write its stdout to (the child holds its own copy of the descriptor)."""
-        return self._open(name, "stdout")
-
-    def stderr(self, name: str) -> IO[bytes]:
-        return self._open(name, "stderr")
+    def start(self, name: str, argv: list[str], env: dict[str, str]) -> subprocess.Popen:
+        """Start the child ``name`` with its output appended to its files (a restarted child's follows its
+        predecessor's). The child holds its own copies of the descriptors; ours close at :meth:`collect`."""
+        return subprocess.Popen(argv, stdout=self._open(name, "stdout"), stderr=self._open(name, "stderr"), env=env)
 
     def _open(self, name: str, stream: str) -> IO[bytes]:
-        handle = self.path(name, stream).open("ab")  # a restarted child appends to its predecessor's
+        handle = self.path(name, stream).open("ab")
         self._handles.append(handle)
         return handle
 

@@ -4,9 +4,12 @@ A process ended by a signal (SIGKILL, the OS's out-of-memory killer, an
 operator) is an outage, not the end of the run. Its frames still in flight
 arrive within milliseconds, so what the launcher hears from that MAVLink
 system in the ``SETTLE_S`` of wall time after it saw the process end is
-still the old process's; the first newer message after that is a
-replacement's (starting one takes seconds: Python, Zenoh, the compiled
-kernels), and the outage ends at its sim stamp.
+still the old process's. After that, the first message stamped later than
+both the old process's last and the newest physics state the launcher had
+seen when it saw the process end (a dead process computed nothing newer;
+a replacement, started later, acts on later states) is a replacement's, and
+the outage ends at its sim stamp: the outages of that system still open end
+there.
 """
 
 from __future__ import annotations
@@ -30,13 +33,20 @@ def exit_description(returncode: int) -> str:
 @dataclass
 class Outage:
     process: str
+    popen: object  # the ended process's Popen (its identity: a pid may be reused)
     pid: int
     sysid: int
     ended_by: str
     launcher_wall_s: float
     last_heard_sim_s: float | None
+    newest_state_sim_s: float | None
     settle_until_wall_s: float
     rejoined_sim_s: float | None = None
+
+    def is_replacement(self, sim_time_s: float) -> bool:
+        """True for a message stamped ``sim_time_s`` that the ended process cannot have sent."""
+        floor = max((s for s in (self.last_heard_sim_s, self.newest_state_sim_s) if s is not None), default=None)
+        return floor is None or sim_time_s > floor
 
     def record(self) -> dict:
         """The metrics.json entry: sim times in s (None: never heard again, or never heard)."""
@@ -54,25 +64,30 @@ class OutageLog:
         self.newest_sim_s: dict[int, float] = {}
         self.outages: list[Outage] = []
 
-    def recorded(self, pid: int) -> bool:
-        """True when the process ``pid`` has ended by a signal and its outage is recorded."""
-        return any(o.pid == pid for o in self.outages)
+    def recorded(self, popen: object) -> bool:
+        """True when the process ``popen`` has ended by a signal and its outage is recorded."""
+        return any(o.popen is popen for o in self.outages)
 
     def heard(self, sysid: int, sim_time_s: float, now_wall_s: float) -> None:
-        """A message stamped ``sim_time_s`` from ``sysid``: the old process's, or the first of a replacement."""
-        outage = next((o for o in self.outages if o.sysid == sysid and o.rejoined_sim_s is None), None)
-        if outage is not None:
-            if now_wall_s <= outage.settle_until_wall_s:
-                outage.last_heard_sim_s = max(outage.last_heard_sim_s or sim_time_s, sim_time_s)
-            elif outage.last_heard_sim_s is None or sim_time_s > outage.last_heard_sim_s:
-                outage.rejoined_sim_s = sim_time_s
+        """A message stamped ``sim_time_s`` from ``sysid``: an ended process's, or the first of a replacement."""
+        open_ = [o for o in self.outages if o.sysid == sysid and o.rejoined_sim_s is None]
+        if open_:
+            latest = open_[-1]
+            if now_wall_s <= latest.settle_until_wall_s:
+                latest.last_heard_sim_s = (sim_time_s if latest.last_heard_sim_s is None
+                                           else max(latest.last_heard_sim_s, sim_time_s))
+            elif latest.is_replacement(sim_time_s):
+                for o in open_:
+                    o.rejoined_sim_s = sim_time_s
         self.newest_sim_s[sysid] = max(self.newest_sim_s.get(sysid, sim_time_s), sim_time_s)
 
-    def ended(self, name: str, pid: int, sysid: int, returncode: int, now_wall_s: float,
-              started_wall_s: float) -> None:
-        """The process ``name`` (``pid``, MAVLink system ``sysid``) ended by a signal."""
-        self.outages.append(Outage(name, pid, sysid, exit_description(returncode), now_wall_s - started_wall_s,
-                                   self.newest_sim_s.get(sysid), now_wall_s + SETTLE_S))
+    def ended(self, name: str, popen, sysid: int, now_wall_s: float, started_wall_s: float,
+              newest_state_sim_s: float | None) -> None:
+        """The process ``popen`` of ``name`` (MAVLink system ``sysid``) ended by a signal, when the newest
+        physics state the launcher had was stamped ``newest_state_sim_s``."""
+        self.outages.append(Outage(name, popen, popen.pid, sysid, exit_description(popen.returncode),
+                                   now_wall_s - started_wall_s, self.newest_sim_s.get(sysid), newest_state_sim_s,
+                                   now_wall_s + SETTLE_S))
 
     def down(self) -> set[int]:
         """The sysids whose process ended and has not been heard again."""

@@ -189,8 +189,7 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
         last_tick = int(round(duration_s / scenario.time.control_period_s))
         child_env = {**os.environ, "PYTHONUNBUFFERED": "1", **signing.child_env}
         for child in children:
-            child.process = subprocess.Popen(child.argv, stdout=logs.stdout(child.name),
-                                             stderr=logs.stderr(child.name), env=child_env)
+            child.process = logs.start(child.name, child.argv, child_env)
         started = time.monotonic()
         grace_deadline = None
         outages = OutageLog()
@@ -222,18 +221,18 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
                 recorder.sample(tick * scenario.time.control_period_s, msgs)
             now = time.monotonic()
             for c in children[1:]:
-                if (c.process.poll() is not None and c.process.returncode < 0
-                        and not outages.recorded(c.process.pid)):
-                    outages.ended(c.name, c.process.pid, sysids[c.name], c.process.returncode, now, started)
+                if c.process.poll() is not None and c.process.returncode < 0 and not outages.recorded(c.process):
+                    newest_state_s = (collator.newest_state_tick * scenario.time.control_period_s
+                                      if collator.newest_state_tick >= 0 else None)
+                    outages.ended(c.name, c.process, sysids[c.name], now, started, newest_state_s)
                     if restarts[c.name] < restart_killed:
                         restarts[c.name] += 1
                         restart_due[c.name] = now + RESTART_BACKOFF_S
                 if c.name in restart_due and now >= restart_due[c.name]:
                     del restart_due[c.name]
-                    c.process = subprocess.Popen(c.argv, stdout=logs.stdout(c.name), stderr=logs.stderr(c.name),
-                                                 env=child_env)
+                    c.process = logs.start(c.name, c.argv, child_env)
             collator.silent = outages.down()
-            if grace_deadline is None and any(c.process.poll() is not None and not outages.recorded(c.process.pid)
+            if grace_deadline is None and any(c.process.poll() is not None and not outages.recorded(c.process)
                                               for c in children):
                 grace_deadline = now + GRACE_S  # a child has ended: what is in flight may still arrive
                 if children[0].process.returncode not in (None, 0):
@@ -259,7 +258,7 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
     if stop.is_set():
         raise KeyboardInterrupt
     failed = [c for c in children
-              if not outages.recorded(c.process.pid) and c.process.returncode not in (0, -signal.SIGINT, 130)]
+              if not outages.recorded(c.process) and c.process.returncode not in (0, -signal.SIGINT, 130)]
     if failed:
         details = "; ".join(f"{c.name} {exit_description(c.process.returncode)}"
                             + (f": {c.stderr.strip()[-300:]}" if c.stderr.strip() else "") for c in failed)
