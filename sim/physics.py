@@ -116,6 +116,8 @@ class Physics:
                  actuator_timeout_s: float | None = None) -> None:
         self.vehicles = {v.sysid: v for v in vehicles}
         self.actuator_timeout_s = actuator_timeout_s
+        for v in vehicles:
+            v.last_command_s = t0_s  # the initial command counts as given at the start
         self.dt_s = dt_s
         self.substeps = substeps
         self.time_s = t0_s

@@ -79,7 +79,7 @@ def run(args: argparse.Namespace) -> dict:
             if args.realtime:
                 _sleep_until(started + (t + physics.dt_s) / args.speed, node)
             else:
-                waited = [s for s in kinds if presence.waits_for(s)]
+                waited = [s for s in kinds if presence.waits_for(s)] or list(kinds)  # all gone: wait, not race
                 commands.wait(lambda pending, t=t: _all_stamped(pending, t, waited), args.deadline_ms / 1000.0)
             received = commands.drain()
             if not args.realtime:
