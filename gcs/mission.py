@@ -67,6 +67,14 @@ def _upload(uploads: FenceTransfers, kinds: dict[int, str], centres, radius_m: f
         uploads.begin(sysid, machine, machine.start(centres, radius_m, now))
 
 
+def joins_running_fleet(first_ticks: list[int]) -> bool:
+    """Whether the first states a GCS hears (their ticks) are those of a fleet already running.
+
+    The GCS subscribes to states before its first HEARTBEAT, and the physics waits for that heartbeat
+    before tick 0: the fleet's first GCS hears tick 0, even when it drains later ticks with it."""
+    return bool(first_ticks) and min(first_ticks) > 0
+
+
 def start(args: argparse.Namespace) -> int:
     scenario = settings_scenario(load_scenario(args.scenario), link_settings(args))
     gcs = build_ground_control(scenario, args.fleet_id)
@@ -87,10 +95,10 @@ def start(args: argparse.Namespace) -> int:
         while not proc.stopping.is_set():
             proc.heartbeat()
             states.wait(lambda pending: len(pending) > 0, IDLE_WAIT_S)
-            newest = max((tick_of(m.time_s, period) for m in states.drain()
-                          if isinstance(m, (UsvStateMsg, UavStateMsg))), default=-1)
-            if next_tick == 0 and newest > 0:
-                next_tick = newest  # joined a running fleet (a GCS replaced): the past setpoints are of no use
+            ticks = [tick_of(m.time_s, period) for m in states.drain() if isinstance(m, (UsvStateMsg, UavStateMsg))]
+            newest = max(ticks, default=-1)
+            if next_tick == 0 and joins_running_fleet(ticks):
+                next_tick = newest  # a GCS replaced: the past setpoints are of no use
                 gcs.join(next_tick * period)
             while next_tick <= newest:
                 for key, msg in gcs.step(next_tick * period):

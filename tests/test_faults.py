@@ -441,6 +441,7 @@ def test_fleet_up_restarts_a_killed_usv_once_with_restart_killed_1_and_not_twice
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     outages = metrics["process_outages"]
     assert [(o["process"], o["pid"]) for o in outages] == [("usv2", first), ("usv2", second)]
-    assert outages[0]["rejoined_sim_s"] is not None and outages[0]["rejoined_sim_s"] < outages[1]["last_heard_sim_s"]
+    # the replacement may be killed right after its first telemetry: then it was last heard when it rejoined
+    assert outages[0]["rejoined_sim_s"] is not None and outages[0]["rejoined_sim_s"] <= outages[1]["last_heard_sim_s"]
     assert outages[1]["rejoined_sim_s"] is None
     assert metrics["process_restarts"] == {"usv2": 1}

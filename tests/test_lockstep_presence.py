@@ -1,11 +1,12 @@
 """Lockstep waits only for peers that are there: a peer that lets a deadline pass is not waited for again
-until it is heard (comms.presence), in a vehicle's inbox and, through the same class, in the physics."""
+until it is heard (comms.presence), here in a vehicle's inbox; the physics' use of the same class is
+exercised by the lockstep fault tests (tests/test_faults.py)."""
 
 from __future__ import annotations
 
 from comms.messages import LeaderSetpoint, ObstacleSet, PositionBroadcast, UavStateMsg
 from comms.presence import Presence
-from vehicles.lockstep import LEADER, LockstepInbox
+from vehicles.lockstep import FENCE, LEADER, LockstepInbox
 
 DT_S = 0.01
 UAV, USV1, USV2 = 1, 2, 3
@@ -43,14 +44,16 @@ def test_a_neighbour_that_let_the_deadline_pass_is_not_waited_for_until_it_is_he
     assert inbox.presence.report() == {str(USV2): 1}
 
 
-def test_the_leader_is_given_up_on_like_a_neighbour_and_the_fence_never():
+def test_the_leader_and_the_fence_are_given_up_on_like_a_neighbour():
+    """A GCS that never sends (dead, or a replacement that joined after tick 0) costs one deadline: the vehicle
+    holds its stored fence and extrapolates the leader."""
     inbox = LockstepInbox(UAV, UavStateMsg, {UAV}, True, DT_S, 1, 1)
     assert inbox.missing(0.0) == ["fence", "leader"]
     inbox.give_up(0.0)
-    assert inbox.missing(0.0) == ["fence"]  # the fence is no peer: a vehicle without one waits every tick
+    assert inbox.missing(DT_S) == []
     inbox.add([_leader(1)])
-    assert inbox.missing(2 * DT_S) == ["fence", "leader"]
-    assert inbox.presence.report() == {LEADER: 1}
+    assert inbox.missing(2 * DT_S) == ["leader"]  # the leader is back; the fence came only at tick 0
+    assert inbox.presence.report() == {FENCE: 1, LEADER: 1}
 
 
 def test_presence_counts_one_absence_per_silence():
@@ -61,3 +64,13 @@ def test_presence_counts_one_absence_per_silence():
     presence.heard(USV1)
     presence.gave_up_on([USV1])
     assert presence.report() == {str(USV1): 2, str(USV2): 1}
+
+
+def test_a_gcs_joins_a_running_fleet_only_when_it_never_heard_tick_0():
+    """The fleet's first GCS hears tick 0 (the physics waits for its heartbeat), even drained with later ticks;
+    a replacement's first states are all later."""
+    from gcs.mission import joins_running_fleet
+
+    assert not joins_running_fleet([])
+    assert not joins_running_fleet([0]) and not joins_running_fleet([1, 0, 2])
+    assert joins_running_fleet([380, 381])

@@ -18,6 +18,7 @@ from comms.presence import Presence
 from comms.schedule import is_due, tick_of
 
 LEADER = "leader"  # the peer that sends leader setpoints, for Presence
+FENCE = "fence"  # the peer that announces the fence at tick 0 (a vehicle also holds its stored fence)
 
 
 class LockstepInbox:
@@ -50,6 +51,7 @@ class LockstepInbox:
                 self.presence.heard(LEADER)
             elif isinstance(m, ObstacleSet):
                 self.have_fence = True
+                self.presence.heard(FENCE)
             self.held.append(m)
 
     def next_state_time(self, newest: bool = False) -> float | None:
@@ -66,14 +68,14 @@ class LockstepInbox:
 
     def give_up(self, time_s: float) -> None:
         """The deadline of tick ``time_s`` has passed: stop waiting for the peers it still lacks."""
-        self.presence.gave_up_on(peer for _, peer in self._lacking(time_s) if peer is not None)
+        self.presence.gave_up_on(peer for _, peer in self._lacking(time_s))
 
     def _lacking(self, time_s: float) -> list[tuple[str, object]]:
         k = tick_of(time_s, self.period_s)
         wait = self.presence.waits_for
         lacking: list[tuple[str, object]] = []
-        if not self.have_fence:
-            lacking.append(("fence", None))
+        if not self.have_fence and wait(FENCE):
+            lacking.append(("fence", FENCE))
         if self.pinned and is_due(k, self.leader_every) and self.newest_leader_tick < k and wait(LEADER):
             lacking.append(("leader", LEADER))
         if k >= 1 and is_due(k - 1, self.broadcast_every):
