@@ -184,8 +184,8 @@ def test_a_vehicle_with_no_one_else_takes_a_returning_neighbour_at_once(scenario
 
 
 def test_the_pinned_uav_keeps_a_far_returning_usv1_out_while_it_has_the_leader(scenario):
-    """The UAV (pinned, neighbour USV1): USV1 returning 20 m off stays out while the leader is heard;
-    with no leader either, the UAV takes it at once."""
+    """The UAV (pinned, neighbour USV1): USV1 returning 20 m off stays out while the UAV has the leader; with no
+    leader setpoint yet (before the first; a lost leader is a hold, where guidance does not run) it takes it."""
     g = _guidance_of(scenario, "uav")
     usv1 = scenario.vehicle("usv1").sysid
     _hear_on_slots(g, scenario, 0.0, ["usv1"])

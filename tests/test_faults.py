@@ -213,7 +213,8 @@ def test_metrics_json_killed_mid_write_is_the_previous_complete_file(tmp_path, w
 
 def test_a_killed_physics_is_noticed_by_every_vehicle_and_reported_by_the_launcher(tmp_path):
     """SIGKILL to the physics of a real-time run: within physics_timeout_s (2 s of wall time) without a state
-    plus one loop (0.2 s) every vehicle's HEARTBEAT says CRITICAL and HOLD (read back from the tlog), and
+    (and up to 1 s more: the vehicle's idle wait and the launcher's 0.2 s loop, which stamps the tlog, lag
+    under load; measured 2.009 s) every vehicle's HEARTBEAT says CRITICAL and HOLD (read back from the tlog), and
     the launcher ends with exit code 2 naming the physics, the signal, the sim time reached and the vehicles
     that noticed."""
     scenario = load_scenario(ROOT / CASE1)
@@ -270,8 +271,8 @@ def test_a_killed_gcs_leaves_the_uav_holding_and_a_new_gcs_takes_over(tmp_path):
         os.kill(gcs_pid, signal.SIGKILL)
         wait_for(lambda: follow.first_heartbeat(uav, follow.last_frame_s[GCS_SYSID], Mode.HOLD, CRITICAL), 30,
                  "the UAV to hold")
-        last_setpoint_s = follow.last_frame_s[GCS_SYSID]
-        held_s = follow.first_heartbeat(uav, last_setpoint_s, Mode.HOLD, CRITICAL)
+        gcs_last_frame_s = follow.last_frame_s[GCS_SYSID]
+        held_s = follow.first_heartbeat(uav, gcs_last_frame_s, Mode.HOLD, CRITICAL)
         replacement = start_replacement(argv, tmp_path)
         wait_for(lambda: running(launcher) and follow.first_heartbeat(uav, held_s, Mode.FORMATION, ACTIVE)
                  and follow.last_frame_s[GCS_SYSID] > held_s, 60, "the UAV to rejoin the new GCS's leader")
@@ -283,7 +284,7 @@ def test_a_killed_gcs_leaves_the_uav_holding_and_a_new_gcs_takes_over(tmp_path):
             launcher.communicate(timeout=30)
     assert launcher.returncode == 0, stderr
     # + one heartbeat period and slack; tlog stamps: see the physics test
-    assert wall_timeout_s - STAMP_LAG_S < held_s - last_setpoint_s < wall_timeout_s + 1.5
+    assert wall_timeout_s - STAMP_LAG_S < held_s - gcs_last_frame_s < wall_timeout_s + 1.5
     outages = json.loads((tmp_path / "metrics.json").read_text())["process_outages"]
     assert [(o["process"], o["ended_by"]) for o in outages] == [("gcs", "was killed by SIGKILL")]
     gcs = outages[0]

@@ -87,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
     links = node_links(scenario, args.seed, me.sysid, args.signing)
     node.warm_up()
     misses = 0
-    first_state_s = None
+    seen_first_state = False
     timing = ControlTiming(period, args.speed if args.realtime else None)
     physics = PhysicsWatch(scenario.failsafe.physics_timeout_s)
     with ProcessBus(args, args.fleet_id, me.sysid, kinds, MAV_TYPES[me.kind],
@@ -118,8 +118,8 @@ def run(args: argparse.Namespace) -> int:
                     proc.heartbeat(force=True)
                 continue
             physics.state_seen(time.monotonic())
-            if first_state_s is None:
-                first_state_s = t
+            if not seen_first_state:
+                seen_first_state = True
                 if t > 0.0:
                     inbox.have_fence = True  # joined a running fleet (restarted): the stored fence is in force
             if not args.realtime and not _wait_complete(inbox, subs, t, args.deadline_ms / 1000.0):
