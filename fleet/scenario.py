@@ -177,6 +177,7 @@ class FailsafeConfig:
     leader_timeout_s: float = positive()
     neighbour_timeout_s: float = positive()
     rejoin_error_max_m: float = positive()
+    rejoin_gate_silence_s: float = positive()
     hold_gain_per_s: float = positive()
     hold_speed_max_m_s: float = positive()
     physics_timeout_s: float = positive()

@@ -142,9 +142,10 @@ def _hear_on_slots(guidance, scenario, t: float, names: list[str], moved_m: dict
 
 
 def test_a_neighbour_returning_far_from_its_slot_waits_outside_the_consensus_until_near(scenario):
-    """USV1's neighbours are USV2, USV3 and the UAV. USV2 goes silent past the timeout and comes back 20 m off
-    its slot: it stays out of USV1's consensus while USV3 and the UAV hold USV1 in the formation, enters once
-    its relative error is within rejoin_error_max_m (5 m), and then stays in even when it drifts out again."""
+    """USV1's neighbours are USV2, USV3 and the UAV. USV2 is silent for 6 s (past rejoin_gate_silence_s, 5 s)
+    and comes back 20 m off its slot: it stays out of USV1's consensus while USV3 and the UAV hold USV1 in the
+    formation, enters once its relative error is within rejoin_error_max_m (5 m), and then stays in even when
+    it drifts out again."""
     g = _guidance_of(scenario, "usv1")
     usv1 = scenario.vehicle("usv1")
     p = tuple(usv1.formation_offset_m)
@@ -153,17 +154,31 @@ def test_a_neighbour_returning_far_from_its_slot_waits_outside_the_consensus_unt
     ids = {n: scenario.vehicle(n).sysid for n in everyone}
     _hear_on_slots(g, scenario, 0.0, everyone)
     assert members() == set(ids.values())
-    _hear_on_slots(g, scenario, 1.5, ["usv3", "uav"])  # USV2 silent for 1.5 s > neighbour_timeout_s
+    for t_s in (1.5, 3.0, 4.5, 6.0):  # USV2 silent, the others heard
+        _hear_on_slots(g, scenario, t_s, ["usv3", "uav"])
     assert members() == {ids["usv3"], ids["uav"]}
     bound = scenario.failsafe.rejoin_error_max_m
-    _hear_on_slots(g, scenario, 1.6, everyone, {"usv2": 20.0})
+    _hear_on_slots(g, scenario, 6.1, everyone, {"usv2": 20.0})
     assert ids["usv2"] in g.fresh and members() == {ids["usv3"], ids["uav"]}
-    _hear_on_slots(g, scenario, 1.7, everyone, {"usv2": bound + 0.1})
+    _hear_on_slots(g, scenario, 6.2, everyone, {"usv2": bound + 0.1})
     assert ids["usv2"] not in members()
-    _hear_on_slots(g, scenario, 1.8, everyone, {"usv2": bound - 0.1})
+    _hear_on_slots(g, scenario, 6.3, everyone, {"usv2": bound - 0.1})
     assert members() == set(ids.values())
-    _hear_on_slots(g, scenario, 1.9, everyone, {"usv2": 20.0})  # admitted: in until it is silent again
+    _hear_on_slots(g, scenario, 6.4, everyone, {"usv2": 20.0})  # admitted: in until it is silent again
     assert members() == set(ids.values())
+
+
+def test_a_neighbour_back_from_a_short_silence_rejoins_at_once_however_far(scenario):
+    """A flaky link: USV2 silent for 1.5 s (past neighbour_timeout_s, short of rejoin_gate_silence_s) and back
+    20 m off is in USV1's consensus at once, as before the gate: gating such gaps cut degraded-link fleets
+    off from their leader (600 bit/s with 20 % loss diverged to 47 m RMS)."""
+    g = _guidance_of(scenario, "usv1")
+    p = tuple(scenario.vehicle("usv1").formation_offset_m)
+    _hear_on_slots(g, scenario, 0.0, ["usv2", "usv3", "uav"])
+    _hear_on_slots(g, scenario, 1.5, ["usv3", "uav"])
+    assert scenario.vehicle("usv2").sysid not in {nb.sysid for nb in g.consensus(p, pinned=False)}
+    _hear_on_slots(g, scenario, 1.6, ["usv2", "usv3", "uav"], {"usv2": 20.0})
+    assert scenario.vehicle("usv2").sysid in {nb.sysid for nb in g.consensus(p, pinned=False)}
 
 
 def test_a_vehicle_with_no_one_else_takes_a_returning_neighbour_at_once(scenario):
@@ -189,8 +204,8 @@ def test_the_pinned_uav_keeps_a_far_returning_usv1_out_while_it_has_the_leader(s
     g = _guidance_of(scenario, "uav")
     usv1 = scenario.vehicle("usv1").sysid
     _hear_on_slots(g, scenario, 0.0, ["usv1"])
-    g.refresh(1.5)
-    _hear_on_slots(g, scenario, 1.6, ["usv1"], {"usv1": 20.0})
+    g.refresh(6.5)
+    _hear_on_slots(g, scenario, 6.6, ["usv1"], {"usv1": 20.0})
     assert g.consensus((0.0, 0.0), pinned=True) == []
     assert [nb.sysid for nb in g.consensus((0.0, 0.0), pinned=False)] == [usv1]
 

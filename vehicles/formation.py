@@ -42,6 +42,7 @@ class GuidanceGains:
     extrapolate_neighbours: bool
     neighbour_timeout_s: float
     rejoin_error_max_m: float = math.inf
+    rejoin_gate_silence_s: float = math.inf
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,6 +70,7 @@ class FormationGuidance:
         self.positions: dict[int, tuple[float, float]] = {}
         self.fresh: set[int] = set()
         self.returning: set[int] = set()
+        self._silent_since: dict[int, float] = {}  # a stale report's stamp, until the next report
         self.neighbour_ids = frozenset(nb.sysid for nb in role.neighbours)
         self.any_stale = False
         self.obstacles: list[tuple[float, float]] = []
@@ -80,6 +82,9 @@ class FormationGuidance:
         if sysid != self.role.sysid:
             held = self.reports.get(sysid)
             if held is None or time_s >= held[0]:
+                silent_since = self._silent_since.pop(sysid, None)
+                if silent_since is not None and time_s - silent_since < self.gains.rejoin_gate_silence_s:
+                    self.returning.discard(sysid)  # a short silence (a flaky link): back at once, no gate
                 self.reports[sysid] = (time_s, x_m, y_m, vx_m_s, vy_m_s)
 
     def refresh(self, time_s: float) -> None:
@@ -100,6 +105,7 @@ class FormationGuidance:
                 fresh.add(sysid)
             else:
                 self.returning.add(sysid)
+                self._silent_since[sysid] = t
                 age = 0.0
             if not extrapolate:
                 age = 0.0
@@ -113,7 +119,8 @@ class FormationGuidance:
 
     def consensus(self, p: tuple[float, float], pinned: bool) -> list[Neighbour]:
         """The graph neighbours in this step's consensus: those heard within the timeout, except a returning
-        one (silent past the timeout, heard again) whose relative formation error |p_i - p_j - (h_i - h_j)|
+        one (silent for ``rejoin_gate_silence_s`` or more: a restarted process, a long cut; shorter silences
+        of a flaky link rejoin at once) whose relative formation error |p_i - p_j - (h_i - h_j)|
         is beyond ``rejoin_error_max_m`` while someone else (a settled neighbour, or the leader when
         ``pinned``) still holds this vehicle in the formation: a vessel restarted far from its slot must
         not drag the fleet to it. It re-enters once within the bound and stays until silent again; a
