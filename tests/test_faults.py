@@ -148,6 +148,22 @@ def stop(process: subprocess.Popen | None) -> str:
     return process.communicate(timeout=30)[0]
 
 
+def kill_child(launcher: subprocess.Popen, name: str) -> list[str]:
+    """SIGKILL the launcher's child ``name``, wait until the launcher has reaped it; its command line."""
+    pid = children_of(launcher.pid)[name]
+    argv = cmdline(pid)
+    os.kill(pid, signal.SIGKILL)
+    wait_for(lambda: not Path(f"/proc/{pid}").exists(), 30, f"the launcher to reap {name}")
+    return argv
+
+
+def kill_if_running(launcher: subprocess.Popen) -> None:
+    """A test's last word: SIGKILL the launcher's whole process group if it still runs."""
+    if launcher.poll() is None:
+        os.killpg(launcher.pid, signal.SIGKILL)
+        launcher.communicate(timeout=30)
+
+
 def launch(out: Path, *flags: str) -> subprocess.Popen:
     """`fleet up` on Case 1 in its own process group (so the test can kill it with all its children)."""
     return subprocess.Popen([sys.executable, "-m", "fleet.cli", "up", CASE1, "--out", str(out), "--fleet-id",
@@ -227,9 +243,7 @@ def test_a_killed_physics_is_noticed_by_every_vehicle_and_reported_by_the_launch
         os.kill(children_of(launcher.pid)["physics"], signal.SIGKILL)
         _, stderr = launcher.communicate(timeout=60)
     finally:
-        if launcher.poll() is None:
-            os.killpg(launcher.pid, signal.SIGKILL)
-            launcher.communicate(timeout=30)
+        kill_if_running(launcher)
     assert launcher.returncode == 2, stderr
     assert "physics was killed by SIGKILL" in stderr
     assert "vehicles that reported it lost: uav, usv1, usv2, usv3, usv4" in stderr, stderr
@@ -279,9 +293,7 @@ def test_a_killed_gcs_leaves_the_uav_holding_and_a_new_gcs_takes_over(tmp_path):
         _, stderr = launcher.communicate(timeout=120)
     finally:
         stop(replacement)
-        if launcher.poll() is None:
-            os.killpg(launcher.pid, signal.SIGKILL)
-            launcher.communicate(timeout=30)
+        kill_if_running(launcher)
     assert launcher.returncode == 0, stderr
     # + one heartbeat period and slack; tlog stamps: see the physics test
     assert wall_timeout_s - STAMP_LAG_S < held_s - gcs_last_frame_s < wall_timeout_s + 1.5
@@ -316,11 +328,8 @@ def test_a_usv_killed_for_25_s_and_restarted_rejoins_without_dragging_the_fleet(
     replacement = None
     try:
         wait_for(lambda: launcher.poll() is None and follow.poll() > 1_000_000, 90, "the fleet to run for a while")
-        pid = children_of(launcher.pid)["usv2"]
-        argv = cmdline(pid)
-        os.kill(pid, signal.SIGKILL)
+        argv = kill_child(launcher, "usv2")
         killed = time.monotonic()
-        wait_for(lambda: not Path(f"/proc/{pid}").exists(), 30, "the launcher to reap usv2")
         follow.poll()
         gone_s = follow.last_frame_s[usv2]
         # the fault lasts OUTAGE_WALL_S: the launcher must keep running through it
@@ -335,9 +344,7 @@ def test_a_usv_killed_for_25_s_and_restarted_rejoins_without_dragging_the_fleet(
         _, stderr = launcher.communicate(timeout=180)
     finally:
         report = stop(replacement)
-        if launcher.poll() is None:
-            os.killpg(launcher.pid, signal.SIGKILL)
-            launcher.communicate(timeout=30)
+        kill_if_running(launcher)
     assert launcher.returncode == 0, stderr
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     outages = metrics["process_outages"]
@@ -385,10 +392,7 @@ def test_a_lockstep_run_goes_on_without_a_killed_usv_at_full_rate_and_takes_it_b
     replacement = None
     try:
         wait_for(lambda: launcher.poll() is None and follow.poll() > 1_000_000, 90, "the fleet to run for a while")
-        pid = children_of(launcher.pid)["usv2"]
-        argv = cmdline(pid)
-        os.kill(pid, signal.SIGKILL)
-        wait_for(lambda: not Path(f"/proc/{pid}").exists(), 30, "the launcher to reap usv2")
+        argv = kill_child(launcher, "usv2")
         follow.poll()
         gone_s, killed_sim_s = follow.last_frame_s[usv2], follow.physics_sim_s
         wait_for(lambda: running(launcher) and follow.poll() and follow.physics_sim_s > killed_sim_s
@@ -399,9 +403,7 @@ def test_a_lockstep_run_goes_on_without_a_killed_usv_at_full_rate_and_takes_it_b
         _, stderr = launcher.communicate(timeout=180)
     finally:
         stop(replacement)
-        if launcher.poll() is None:
-            os.killpg(launcher.pid, signal.SIGKILL)
-            launcher.communicate(timeout=30)
+        kill_if_running(launcher)
     assert launcher.returncode == 0, stderr
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     outage = metrics["process_outages"][0]
@@ -435,9 +437,7 @@ def test_fleet_up_restarts_a_killed_usv_once_with_restart_killed_1_and_not_twice
         os.kill(second, signal.SIGKILL)
         _, stderr = launcher.communicate(timeout=180)
     finally:
-        if launcher.poll() is None:
-            os.killpg(launcher.pid, signal.SIGKILL)
-            launcher.communicate(timeout=30)
+        kill_if_running(launcher)
     assert launcher.returncode == 0, stderr
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     outages = metrics["process_outages"]
