@@ -81,7 +81,7 @@ services:
       retries: 30
     extra_hosts:
       - "fleet-hub:${FLEET_HUB_ADDRESS:?set FLEET_HUB_ADDRESS to the hub host's address}"
-  physics:
+  recorder:
     profiles:
       - "hub"
     image: "uavusv-fleet:local"
@@ -89,25 +89,31 @@ services:
     init: true
     restart: "no"
     command:
-      - "python"
-      - "-m"
-      - "sim"
+      - "fleet"
+      - "up"
       - "/fleet/scenario.toml"
+      - "--out"
+      - "/runs/case1"
       - "--duration"
       - "80.0"
+      - "--gains"
+      - "default"
+      - "--controller"
+      - "proposed"
       - "--seed"
       - "0"
-      - "--speed"
-      - "1.0"
       - "--lockstep"
       - "--fleet-id"
       - "compose"
-      - "--mode"
-      - "client"
+      - "--processes"
+      - "physics"
+      - "--listen"
+      - "tcp/127.0.0.1:7447"
       - "--connect"
       - "tcp/zenoh-router:7447"
-      - "--config"
-      - "/run/secrets/physics.json5"
+      - "--credentials"
+      - "/run/secrets"
+    user: "${FLEET_UID:?set FLEET_UID and FLEET_GID to your ids in .env (docs/deployment.md)}:${FLEET_GID:?set FLEET_UID and FLEET_GID to your ids in .env (docs/deployment.md)}"
     env_file:
       - "./docker/signing.env"
     depends_on:
@@ -115,7 +121,9 @@ services:
         condition: "service_healthy"
     volumes:
       - "./scenarios/case1.toml:/fleet/scenario.toml:ro"
+      - "./runs/compose:/runs"
     secrets:
+      - "credentials.txt"
       - "physics.json5"
     stop_signal: "SIGINT"
   uav:

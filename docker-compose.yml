@@ -14,14 +14,17 @@
 #
 #     fleet access-control scenarios/case1.toml --compose --out secrets
 #     fleet access-control scenarios/case1.toml --compose --print-router > docker/zenoh-router-acl.json5
-# Not a service yet: the launcher's recorder (run folder and fleet.tlog); use `fleet up` to record.
+# The recorder service is the launcher with the physics as its child: it writes the run folder into
+# runs/compose/case1 as the host user FLEET_UID:FLEET_GID of .env, as `fleet up --out` does:
+#
+#     printf 'FLEET_UID=%s\nFLEET_GID=%s\n' "$(id -u)" "$(id -g)" > .env
 # The bridge service serves stock ground stations (docs/bridge.md): MAVProxy on tcp:127.0.0.1:5760,
 # QGroundControl on the host's UDP 14550.
 # MAVLink 2 signing on: every fleet service reads FLEET_SIGNING_KEY from ./docker/signing.env (git ignores it);
 # make it once with `python -m comms.signing_key keygen docker/signing.env --env`; tools on the host need the same key.
 #
 #     python -m comms.signing_key keygen docker/signing.env --env
-#     docker compose up --build --exit-code-from physics   # stops every service when the physics ends
+#     docker compose up --build --exit-code-from recorder   # ends with the run; exits with its verdict
 name: "uavusv-fleet-case1"
 services:
   zenoh-router:
@@ -36,6 +39,9 @@ services:
       - "--router"
       - "--config"
       - "/fleet/zenoh-router-acl.json5"
+      - "--host-link"
+      - "--hub-of"
+      - "compose"
     volumes:
       - "./docker/zenoh-router-acl.json5:/fleet/zenoh-router-acl.json5:ro"
     secrets:
@@ -51,31 +57,37 @@ services:
       interval: "1s"
       timeout: "2s"
       retries: 30
-  physics:
+  recorder:
     image: "uavusv-fleet:local"
     build: "."
     init: true
     restart: "no"
     command:
-      - "python"
-      - "-m"
-      - "sim"
+      - "fleet"
+      - "up"
       - "/fleet/scenario.toml"
+      - "--out"
+      - "/runs/case1"
       - "--duration"
       - "80.0"
+      - "--gains"
+      - "default"
+      - "--controller"
+      - "proposed"
       - "--seed"
       - "0"
-      - "--speed"
-      - "1.0"
       - "--lockstep"
       - "--fleet-id"
       - "compose"
-      - "--mode"
-      - "client"
+      - "--processes"
+      - "physics"
+      - "--listen"
+      - "tcp/127.0.0.1:7447"
       - "--connect"
       - "tcp/zenoh-router:7447"
-      - "--config"
-      - "/run/secrets/physics.json5"
+      - "--credentials"
+      - "/run/secrets"
+    user: "${FLEET_UID:?set FLEET_UID and FLEET_GID to your ids in .env (docs/deployment.md)}:${FLEET_GID:?set FLEET_UID and FLEET_GID to your ids in .env (docs/deployment.md)}"
     env_file:
       - "./docker/signing.env"
     depends_on:
@@ -83,7 +95,9 @@ services:
         condition: "service_healthy"
     volumes:
       - "./scenarios/case1.toml:/fleet/scenario.toml:ro"
+      - "./runs/compose:/runs"
     secrets:
+      - "credentials.txt"
       - "physics.json5"
     stop_signal: "SIGINT"
   uav:

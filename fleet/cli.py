@@ -8,13 +8,18 @@ from comms.cli import OneLineParser
 from scenario.errors import FleetError
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> OneLineParser:
+    """Every ``fleet`` command's parser (docker-compose's recorder service is checked against it)."""
     from fleet.commands import add_commands
 
     parser = OneLineParser(prog="fleet", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     add_commands(sub)
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
     try:
         return int(args.handler(args) or 0)
     except FleetError as exc:

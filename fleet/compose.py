@@ -7,7 +7,16 @@ Every fleet process of ``fleet up`` becomes one service (``fleet up --view``'s
 viewer does not: fleet/topology.py says why), named after it, with
 the launcher's own ``python -m`` argv as its command, a client of the
 ``zenoh-router`` service at ``tcp/zenoh-router:7447`` (Docker networks carry
-no UDP multicast, so every endpoint is explicit). The router runs with access
+no UDP multicast, so every endpoint is explicit); all but the physics. The
+physics runs in the ``recorder`` service, a child of the launcher itself:
+``fleet up --processes physics --connect tcp/zenoh-router:7447`` (the recorder's
+router a spoke of the ``zenoh-router`` hub, as one host of a split fleet is,
+fleet/hosts.py), which writes the run folder (metrics.json, trajectory.npz,
+figures, the .rrd, fleet.tlog) into the bind mount ``./runs/compose`` as the
+native ``fleet up`` does, and ends with the run's exit code (0 ok, 1 unsafe,
+3 diverged, 4 incomplete). It writes as the host user whose ids
+``FLEET_UID``/``FLEET_GID`` give (a ``.env`` beside the compose file), so the
+folder is the operator's, not the image's uid 10001. The router runs with access
 control (``docker/zenoh-router-acl.json5``, the committed one for case1's fleet;
 another fleet writes its own with ``fleet access-control SCENARIO --compose
 --print-router``); each service gets its own client file, with its password, as
@@ -39,7 +48,7 @@ import zenoh
 
 from comms.network import (NetworkConfigError, NetworkOpenError, add_network_arguments, open_session, zenoh_config,
                            zenoh_reason)
-from fleet.access_control import hub_router_id
+from fleet.access_control import PHYSICS, hub_router_id
 from fleet.build import RunOptions
 from fleet.credentials import DICTIONARY_FILE, SECRETS_IN_CONTAINER, client_file_name
 from scenario.errors import FleetError
@@ -69,9 +78,26 @@ BRIDGE_FLAGS = ("--out", "udp:host.docker.internal:14550", "--tcp-listen", f"0.0
 HOST_GATEWAY = "host.docker.internal:host-gateway"
 SIGNING_KEYGEN = f"python -m comms.signing_key keygen {SIGNING_ENV_FILE.removeprefix('./')} --env"
 
+# The recorder: the launcher with the physics as its child (the module docstring), its own router on its loopback
+RECORDER_SERVICE = "recorder"
+RECORDER_LISTEN = "tcp/127.0.0.1:7447"
+RUNS_ON_HOST = "./runs/compose"
+RUNS_IN_CONTAINER = "/runs"
+RUN_AS_HOST_USER = ("${FLEET_UID:?set FLEET_UID and FLEET_GID to your ids in .env (docs/deployment.md)}:"
+                    "${FLEET_GID:?set FLEET_UID and FLEET_GID to your ids in .env (docs/deployment.md)}")
+HOST_USER_ENV = "printf 'FLEET_UID=%s\\nFLEET_GID=%s\\n' \"$(id -u)\" \"$(id -g)\" > .env"
+
 # A vehicle or the GCS that dies (a kill: exit 137) starts again and rejoins, as `fleet up --restart-killed 3`
 # does; the physics is the clock and does not (a new one would start at t = 0); neither does the router.
 RESTART_KILLED = "on-failure:3"
+
+ROUTER_COMMAND = ("python", "-m", "fleet.compose", "--router", "--config", ROUTER_CONFIG_IN_CONTAINER)
+
+
+def hub_flags(fleet_id: str) -> tuple[str, ...]:
+    """The router service's flags as the hub of its spokes (the recorder's router, a split fleet's hosts)."""
+    return ("--host-link", "--hub-of", fleet_id)
+
 
 _HEALTHCHECK = f"import socket; socket.create_connection(('127.0.0.1', {ROUTER_PORT}), 1).close()"
 
@@ -86,7 +112,7 @@ def compose_document(scenario_path_in_container: str, scenario: Scenario, option
     common: dict[str, Any] = {"image": IMAGE, "build": ".", "init": True, "restart": "no"}
     services: dict[str, Any] = {ROUTER_SERVICE: {
         **common,
-        "command": ["python", "-m", "fleet.compose", "--router", "--config", ROUTER_CONFIG_IN_CONTAINER],
+        "command": [*ROUTER_COMMAND, *hub_flags(options.fleet_id)],  # the recorder's router is its spoke
         "volumes": [f"{ROUTER_CONFIG_ON_HOST}:{ROUTER_CONFIG_IN_CONTAINER}:ro"],
         "secrets": [DICTIONARY_FILE],
         "ports": [f"127.0.0.1:{ROUTER_PORT}:{ROUTER_PORT}"],
@@ -97,8 +123,20 @@ def compose_document(scenario_path_in_container: str, scenario: Scenario, option
                                 bridge=BRIDGE_FLAGS)
     credentials = {p.name: f"{SECRETS_IN_CONTAINER}/{client_file_name(p.name)}" for p in processes}
     signing = {"env_file": [SIGNING_ENV_FILE]} if options.signing else {}
+    services[RECORDER_SERVICE] = {
+        **common,
+        "command": list(recorder_command(scenario_path_in_container, scenario, options, duration_s, router_endpoint)),
+        "user": RUN_AS_HOST_USER,
+        **signing,
+        "depends_on": {ROUTER_SERVICE: {"condition": "service_healthy"}},
+        "volumes": [f"{host}:{scenario_path_in_container}:ro", f"{RUNS_ON_HOST}:{RUNS_IN_CONTAINER}"],
+        "secrets": [DICTIONARY_FILE, client_file_name(PHYSICS)],  # its own router's list of users; the physics'
+        "stop_signal": "SIGINT",
+    }
     for p in fleet_processes(scenario_path_in_container, scenario, options, duration_s, router_endpoint,
                              client_configs=credentials, bridge=BRIDGE_FLAGS):
+        if p.role == PHYSICS:
+            continue  # the recorder's child
         services[p.name] = {
             **common,
             "command": ["python", "-m", *p.argv],
@@ -107,13 +145,27 @@ def compose_document(scenario_path_in_container: str, scenario: Scenario, option
             "volumes": [f"{host}:{scenario_path_in_container}:ro"],
             "secrets": [client_file_name(p.name)],
             "stop_signal": "SIGINT",
-            **({"restart": RESTART_KILLED} if p.role != "physics" else {}),
+            "restart": RESTART_KILLED,
             **({"ports": [f"127.0.0.1:{BRIDGE_TCP_PORT}:{BRIDGE_TCP_PORT}"], "extra_hosts": [HOST_GATEWAY]}
                if p.role == "bridge" else {}),
         }
-    names = [DICTIONARY_FILE, *(client_file_name(p.name) for p in processes)]
+    names = [DICTIONARY_FILE, *(client_file_name(p.name) for p in processes)]  # the physics' for the recorder
     return {"name": f"uavusv-fleet-{scenario.name}", "services": services,
             "secrets": {name: {"file": f"{SECRETS_ON_HOST}/{name}"} for name in names}}
+
+
+def recorder_command(scenario_path_in_container: str, scenario: Scenario, options: RunOptions, duration_s: float,
+                     router_endpoint: str = ROUTER_ENDPOINT) -> tuple[str, ...]:
+    """The recorder service's command: ``fleet up`` starting the physics only, its router a spoke of the hub at
+    ``router_endpoint``, with the compose secrets as shared credentials, writing ``/runs/<scenario>``."""
+    argv = ("fleet", "up", scenario_path_in_container, "--out", f"{RUNS_IN_CONTAINER}/{scenario.name}",
+            "--duration", repr(duration_s), "--gains", options.gains, "--controller", options.controller,
+            "--seed", str(options.seed), *options.links.to_argv(), "--lockstep", "--fleet-id", options.fleet_id,
+            "--processes", PHYSICS, "--listen", RECORDER_LISTEN, "--connect", router_endpoint,
+            "--credentials", SECRETS_IN_CONTAINER)
+    if not options.quantization:
+        argv += ("--no-quantization",)
+    return argv if options.signing else (*argv, "--no-signing")
 
 
 def render_compose(scenario_path_in_container: str, scenario: Scenario, options: RunOptions, duration_s: float,
@@ -142,11 +194,14 @@ def render_compose(scenario_path_in_container: str, scenario: Scenario, options:
         "#",
         f"#     {SECRETS_COMMAND.format(scenario=host.removeprefix('./'))}",
         f"#     {ROUTER_ACL_COMMAND.format(scenario=host.removeprefix('./'))}",
-        "# Not a service yet: the launcher's recorder (run folder and fleet.tlog); use `fleet up` to record.",
+        f"# The recorder service is the launcher with the physics as its child: it writes the run folder into",
+        f"# {RUNS_ON_HOST.removeprefix('./')}/{scenario.name} as the host user FLEET_UID:FLEET_GID of .env, as `fleet up --out` does:",
+        "#",
+        f"#     {HOST_USER_ENV}",
         f"# The bridge service serves stock ground stations (docs/bridge.md): MAVProxy on tcp:127.0.0.1:{BRIDGE_TCP_PORT},",
         "# QGroundControl on the host's UDP 14550.",
         *_signing_header(options.signing),
-        "#     docker compose up --build --exit-code-from physics   # stops every service when the physics ends",
+        f"#     docker compose up --build --exit-code-from {RECORDER_SERVICE}   # ends with the run; exits with its verdict",
     ]
     return "\n".join(header) + "\n" + "\n".join(_yaml_lines(doc, 0)) + "\n"
 

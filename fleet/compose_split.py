@@ -5,8 +5,8 @@
     FLEET_HUB_ADDRESS=10.0.0.1 docker compose -f docker-compose.split.yml --profile host-b up   # on host B
 
 The services are those of docker-compose.yml (fleet/compose.py, from the same process list), each in
-the profile of the host it runs on: ``hub`` holds the hub router, the physics, the GCS and every
-process no ``--spoke`` names; each spoke holds its own router and its processes. The hub router
+the profile of the host it runs on: ``hub`` holds the hub router, the recorder (the launcher and the
+physics, writing the run folder), the GCS and every process no ``--spoke`` names; each spoke holds its own router and its processes. The hub router
 publishes its port on ``FLEET_HUB_ADDRESS``, the address the spokes reach it at; a spoke's router
 connects to it there (``fleet-hub``, mapped to that address by ``extra_hosts``) with the peer-router
 password from its compose secret, and is published on no host port: its clients are the containers
@@ -23,7 +23,6 @@ from fleet import compose
 from fleet.access_control import PEER_ROUTER
 from fleet.build import RunOptions
 from fleet.credentials import DICTIONARY_FILE, SECRETS_IN_CONTAINER, client_file_name
-from fleet.topology import fleet_processes
 from scenario.errors import FleetError
 from scenario.schema import Scenario
 
@@ -41,27 +40,26 @@ def split_compose_document(scenario_path_in_container: str, scenario: Scenario, 
                            scenario_on_host: str | None = None) -> dict[str, Any]:
     """docker-compose.yml's document with its services in profiles: ``hub`` and one per spoke, whose
     processes ``spokes`` names."""
-    names = [p.name for p in fleet_processes(scenario_path_in_container, scenario, options, duration_s, "tcp/x:1",
-                                                 bridge=compose.BRIDGE_FLAGS)]
+    single = compose.compose_document(scenario_path_in_container, scenario, options, duration_s,
+                                      scenario_on_host=scenario_on_host)
+    names = [name for name in single["services"] if name != compose.ROUTER_SERVICE]
+    movable = [name for name in names if name != compose.RECORDER_SERVICE]  # the recorder runs the physics
     placed = [n for processes in spokes.values() for n in processes]
     for name in placed:
-        if name not in names or name == "physics":
+        if name not in movable:
             raise FleetError(f"--spoke: {name!r} is not one of the fleet's processes a spoke can run "
-                             f"({', '.join(n for n in names if n != 'physics')})")
+                             f"({', '.join(movable)}; the physics runs in the hub's recorder)")
     if len(set(placed)) < len(placed):
         raise FleetError("--spoke: a process is placed on two spokes")
     host_of = {name: spoke for spoke, processes in spokes.items() for name in processes}
-    single = compose.compose_document(scenario_path_in_container, scenario, options, duration_s,
-                                      scenario_on_host=scenario_on_host)
     services: dict[str, Any] = {}
     hub = dict(single["services"][compose.ROUTER_SERVICE])
-    hub["command"] = [*hub["command"], "--host-link", "--hub-of", options.fleet_id]
     hub["ports"] = [f"{HUB_ADDRESS}:{compose.ROUTER_PORT}:{compose.ROUTER_PORT}"]
     services[compose.ROUTER_SERVICE] = {"profiles": [HUB_PROFILE], **hub}
     for spoke in spokes:
         router = dict(single["services"][compose.ROUTER_SERVICE])
         router.pop("ports")
-        router["command"] = [*router["command"], "--host-link", "--connect", f"tcp/{HUB_HOST}:{compose.ROUTER_PORT}",
+        router["command"] = [*compose.ROUTER_COMMAND, "--host-link", "--connect", f"tcp/{HUB_HOST}:{compose.ROUTER_PORT}",
                              "--peer-credentials", f"{SECRETS_IN_CONTAINER}/{client_file_name(PEER_ROUTER)}"]
         router["secrets"] = [DICTIONARY_FILE, client_file_name(PEER_ROUTER)]
         router["extra_hosts"] = [f"{HUB_HOST}:{HUB_ADDRESS}"]

@@ -22,6 +22,7 @@ import argparse
 import os
 import secrets
 import sys
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -63,6 +64,15 @@ class AccessControlFiles:
                 return password
         raise FleetError(f"{self.dictionary}: no password for {user!r}; write the files again with "
                          "`fleet access-control SCENARIO --out DIR`")
+
+    def require(self, users: Iterable[str]) -> None:
+        """A FleetError naming the first of ``users`` whose client file is not in the folder."""
+        for user in users:
+            path = self.clients.get(user)
+            if path is None or not path.is_file():
+                raise FleetError(f"--credentials {self.folder}: no {client_file_name(user)} in it, for the {user} "
+                                 f"this host starts; write the fleet's files with `fleet access-control SCENARIO "
+                                 f"--out {self.folder}`")
 
 
 def client_file_name(user: str) -> str:
@@ -120,14 +130,15 @@ def run_folder_access_control(scenario: Scenario, fleet_id: str, run_folder: Pat
 
 
 def shared_access_control(scenario: Scenario, folder: Path) -> AccessControlFiles:
-    """``fleet up --credentials DIR``: the dictionary and every role's client file that ``fleet access-control
-    --out DIR`` wrote once for all the hosts of a split fleet (each host's router builds its own rules)."""
+    """``fleet up --credentials DIR``: the dictionary and the role client files that ``fleet access-control
+    --out DIR`` wrote once for all the hosts of a split fleet (each host's router builds its own rules).
+    A host needs only the client files of what it starts (:meth:`AccessControlFiles.require`): a compose
+    service is given its own secrets, not every role's."""
     dictionary = folder / DICTIONARY_FILE
-    files = {role.user: folder / client_file_name(role.user) for role in fleet_roles(scenario, "any")}
-    missing = [p for p in (dictionary, *files.values()) if not p.is_file()]
-    if missing:
-        raise FleetError(f"--credentials {folder}: no {missing[0].name} in it; write the fleet's files with "
+    if not dictionary.is_file():
+        raise FleetError(f"--credentials {folder}: no {DICTIONARY_FILE} in it; write the fleet's files with "
                          f"`fleet access-control {scenario.source} --out {folder}`")
+    files = {role.user: folder / client_file_name(role.user) for role in fleet_roles(scenario, "any")}
     return AccessControlFiles(folder, None, dictionary, files)
 
 

@@ -72,6 +72,8 @@ def _run(scenario_path: Path, options: RunOptions, processes: Sequence[str], dur
                                        deadline_ms=deadline_ms), processes)
     if share.runs("physics"):
         raise FleetError("this host runs the physics: its launcher records the run (fleet.up.run_distributed)")
+    if acl is not None:
+        acl.require(p.name for p in share.here)
     kinds = {v.sysid: v.kind for v in scenario.vehicles}
     local = {v.sysid for v in scenario.vehicles if share.runs(v.name)}
     watched = local or {scenario.vehicles[0].sysid}  # the states of its own vehicles cross the link anyway

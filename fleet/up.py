@@ -122,6 +122,9 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
     if not share.runs(PHYSICS):
         raise FleetError("the launcher that runs the physics records the run: a host without it runs "
                          "fleet.remote_host.run_processes")
+    if acl is not None:
+        acl.require([p.name for p in share.here] + [p.name for p in every if p.role == "bridge"]
+                    + ([VIEW] if view is not None else []))
     config = launcher_router_config(scenario, options.fleet_id, endpoint, connect, acl, share.split)
     kinds = {v.sysid: v.kind for v in scenario.vehicles}
     wire = FleetWire(RECORDER_SYSID, kinds, signing.key, bounds=MessageBounds.from_config(scenario.plausibility))

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import signal
 import socket
@@ -148,17 +149,19 @@ def test_pyyaml_reads_the_document(document: dict[str, Any]) -> None:
 
 def test_one_service_per_fleet_process_plus_router(document: dict[str, Any], scenario: Scenario,
                                                    options: RunOptions) -> None:
-    """The launcher's processes with the bridge (fleet up --bridge, with the compose bridge's flags)."""
+    """The launcher's processes with the bridge (fleet up --bridge, with the compose bridge's flags), the physics
+    as the recorder's child."""
     names = [p.name for p in fleet_processes(SCENARIO_ON_HOST, scenario, options, 1.0, "tcp/127.0.0.1:7447",
                                              bridge=compose.BRIDGE_FLAGS)]
-    assert list(document["services"]) == [compose.ROUTER_SERVICE, *names] and names[-1] == "bridge"
+    assert names[0] == "physics" and names[-1] == "bridge"
+    assert list(document["services"]) == [compose.ROUTER_SERVICE, compose.RECORDER_SERVICE, *names[1:]]
 
 
 def test_commands_equal_the_launchers_argv(document: dict[str, Any], scenario: Scenario, options: RunOptions) -> None:
     duration_s = scenario.time.duration_s
     native = fleet_processes(Path(SCENARIO_ON_HOST), scenario, options, duration_s, "tcp/127.0.0.1:41234",
                              bridge=compose.BRIDGE_FLAGS)
-    for process in native:
+    for process in native[1:]:  # the physics is the recorder's: the next test
         service = document["services"][process.name]
         [volume] = service["volumes"]
         source, target, *mode = volume.split(":")
@@ -168,6 +171,30 @@ def test_commands_equal_the_launchers_argv(document: dict[str, Any], scenario: S
         in_container = [SCENARIO_ON_HOST if arg == target else arg for arg in service["command"]]
         assert in_container[:2] == ["python", "-m"]
         assert strip_network(in_container[2:]) == strip_network(launched), process.name
+
+
+def test_the_recorder_is_fleet_up_running_the_physics_as_a_spoke_of_the_router(document: dict[str, Any],
+                                                                               scenario: Scenario) -> None:
+    """`fleet up` as fleet's own parser reads the command: the physics only, the run's settings, its router a
+    spoke of the router service, the compose secrets as shared credentials, the run folder in the runs volume
+    (written as the host user of .env), no restart (a new physics would start at t = 0)."""
+    recorder = document["services"][compose.RECORDER_SERVICE]
+    assert recorder["command"][:2] == ["fleet", "up"]
+    args = fleet_cli.build_parser().parse_args(recorder["command"][1:])
+    assert args.processes == ["physics"] and args.connect == [compose.ROUTER_ENDPOINT]
+    assert args.credentials == Path(SECRETS_IN_CONTAINER) and args.listen == compose.RECORDER_LISTEN
+    assert (args.fleet_id, args.gains, args.controller, args.seed) == (compose.COMPOSE_FLEET_ID, "default", "proposed", 0)
+    assert args.duration == scenario.time.duration_s and not args.realtime and args.signing and not args.no_figures
+    assert args.out == Path(compose.RUNS_IN_CONTAINER) / scenario.name
+    assert recorder["volumes"] == [f"./{SCENARIO_ON_HOST}:{compose.SCENARIO_IN_CONTAINER}:ro",
+                                   f"{compose.RUNS_ON_HOST}:{compose.RUNS_IN_CONTAINER}"]
+    assert recorder["user"].startswith("${FLEET_UID:?") and ":${FLEET_GID:?" in recorder["user"]
+    assert recorder["restart"] == "no" and recorder["stop_signal"] == "SIGINT"
+    assert recorder["depends_on"] == {compose.ROUTER_SERVICE: {"condition": "service_healthy"}}
+    router = document["services"][compose.ROUTER_SERVICE]["command"]
+    assert router[-3:] == ["--host-link", "--hub-of", compose.COMPOSE_FLEET_ID]  # the id the spoke's rules name
+    for ignored in (".env", "runs/compose/case1/metrics.json"):
+        assert subprocess.run(["git", "check-ignore", "-q", ignored], cwd=REPO_ROOT).returncode == 0, ignored
 
 
 @pytest.fixture(scope="module")
@@ -187,9 +214,9 @@ def test_clients_connect_to_the_router_explicitly(document: dict[str, Any], comp
     assert get(router_config, "scouting/multicast/enabled") is False
     assert any(f", {port})" in router["healthcheck"]["test"][-1] for port in listen_ports)
     for name, service in services.items():
-        restarts = name not in (compose.ROUTER_SERVICE, "physics")  # a killed vehicle or GCS comes back
+        restarts = name not in (compose.ROUTER_SERVICE, compose.RECORDER_SERVICE)  # a killed vehicle or GCS comes back
         assert service["restart"] == ("on-failure:3" if restarts else "no") and service["init"] is True
-        if name == compose.ROUTER_SERVICE:
+        if name in (compose.ROUTER_SERVICE, compose.RECORDER_SERVICE):  # the recorder's router: the test above
             continue
         config = network_config(service, compose_secrets)
         assert get(config, "mode") == "client", name
@@ -206,11 +233,13 @@ def test_clients_connect_to_the_router_explicitly(document: dict[str, Any], comp
 
 
 def test_each_service_reads_only_its_own_secret(document: dict[str, Any], compose_secrets: dict[str, Path]) -> None:
-    """The router gets the password dictionary, every other service its own client file, all from ./secrets/."""
+    """The router gets the password dictionary, every fleet service its own client file, all from ./secrets/."""
     services = document["services"]
     assert services[compose.ROUTER_SERVICE]["secrets"] == ["credentials.txt"]
+    # the recorder's router checks its physics' password (the dictionary), and starts it with its client file
+    assert services[compose.RECORDER_SERVICE]["secrets"] == ["credentials.txt", "physics.json5"]
     for name, service in services.items():
-        if name != compose.ROUTER_SERVICE:
+        if name not in (compose.ROUTER_SERVICE, compose.RECORDER_SERVICE):
             assert service["secrets"] == [f"{name}.json5"], name
     assert set(document["secrets"]) == {s for service in services.values() for s in service["secrets"]}
     assert all(entry == {"file": f"./secrets/{name}"} for name, entry in document["secrets"].items())
@@ -219,7 +248,7 @@ def test_each_service_reads_only_its_own_secret(document: dict[str, Any], compos
     assert get(router, "access_control/enabled") is True
     assert get(router, "access_control/default_permission") == "deny"
     users = {line.split(":", 1)[0] for line in compose_secrets["credentials.txt"].read_text().splitlines()}
-    assert set(services) - {compose.ROUTER_SERVICE} <= users
+    assert set(services) - {compose.ROUTER_SERVICE, compose.RECORDER_SERVICE} | {"physics"} <= users
 def test_fleet_services_sign_with_the_key_of_the_env_file(document: dict[str, Any], scenario: Scenario) -> None:
     """Signing on: each fleet service reads FLEET_SIGNING_KEY from the git-ignored env file, and no command
     line holds a key; --no-signing renders commands that say so and no env file."""
@@ -294,7 +323,8 @@ def test_docker_compose_config_accepts_the_file() -> None:
         write_key_file(env_file, SigningKey.generate(), as_env=True)
     try:
         check = subprocess.run([docker, "compose", "-f", str(COMPOSE_FILE), "config", "-q"], cwd=REPO_ROOT,
-                               capture_output=True, text=True, timeout=60)
+                               capture_output=True, text=True, timeout=60,
+                               env={**os.environ, "FLEET_UID": str(os.getuid()), "FLEET_GID": str(os.getgid())})
     finally:
         if made:
             env_file.unlink()
@@ -431,3 +461,72 @@ def test_the_split_routers_relay_both_ways_under_access_control(split_document, 
             except subprocess.TimeoutExpired:
                 router.kill()
                 router.wait()
+
+
+# -- (6) the recorder service, natively: compose's own commands write the run folder ---------
+
+RECORDER_DURATION_S = 4.0
+RECORDER_WAIT_S = 150.0  # a lockstep run of 4 s with its figures; the machine may be loaded
+
+
+def _native(command: list[str], mounts: dict[str, str]) -> list[str]:
+    """A service's command as this machine runs it: its interpreter, the volumes and secrets at their host paths."""
+    head = [sys.executable, "-m", "fleet.cli"] if command[0] == "fleet" else [sys.executable]
+    return head + [mounts.get(arg, arg) for arg in command[1:]]
+
+
+@pytest.mark.timeout(240)
+def test_the_recorder_service_writes_the_run_folder_natively(scenario: Scenario, options: RunOptions,
+                                                             tmp_path: Path) -> None:
+    """docker-compose.yml's commands (rendered for 4 s), run as processes: the router service with its hub flags,
+    the recorder, the vehicles and the GCS, each with its own client file and the env file's signing key, the
+    compose endpoint, scenario, secrets and runs volume mapped to loopback and host paths (the bridge is left
+    out: its UDP target is the Docker host). The recorder ends with exit 0 and the run folder `fleet up --out`
+    writes: metrics.json with verdict ok over the whole run, trajectory.npz, fleet.tlog, the figures, the .rrd."""
+    doc = compose.compose_document(compose.SCENARIO_IN_CONTAINER, scenario, options, RECORDER_DURATION_S,
+                                   scenario_on_host=SCENARIO_ON_HOST)
+    acl, runs = tmp_path / "secrets", tmp_path / "runs"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    assert fleet_cli.main(["access-control", str(REPO_ROOT / SCENARIO_ON_HOST), "--out", str(acl), "--fleet-id",
+                           compose.COMPOSE_FLEET_ID, "--listen", endpoint]) == 0
+    mounts = {compose.ROUTER_ENDPOINT: endpoint, compose.SCENARIO_IN_CONTAINER: str(REPO_ROOT / SCENARIO_ON_HOST),
+              compose.ROUTER_CONFIG_IN_CONTAINER: str(acl / "router.json5"), SECRETS_IN_CONTAINER: str(acl),
+              compose.RUNS_IN_CONTAINER + f"/{scenario.name}": str(runs / scenario.name),
+              **{f"{SECRETS_IN_CONTAINER}/{p.name}": str(p) for p in acl.iterdir()}}
+    key = SigningKey.generate()
+    env = {**os.environ, "FLEET_SIGNING_KEY": key.secret.hex(), "PYTHONUNBUFFERED": "1"}
+    services = doc["services"]
+    router = _router(*_native(services[compose.ROUTER_SERVICE]["command"], mounts)[4:], "--listen", endpoint)
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    started: dict[str, subprocess.Popen] = {}
+    try:
+        for name in [n for n in services if n not in (compose.ROUTER_SERVICE, "bridge")]:
+            with open(logs / f"{name}.log", "w") as out:
+                started[name] = subprocess.Popen(_native(services[name]["command"], mounts), cwd=tmp_path, env=env,
+                                                 stdout=out, stderr=subprocess.STDOUT)
+        code = started[compose.RECORDER_SERVICE].wait(timeout=RECORDER_WAIT_S)
+        said = (logs / f"{compose.RECORDER_SERVICE}.log").read_text(errors="replace")
+        assert code == 0, said[-3000:]
+    finally:
+        for process in [*started.values(), router]:
+            if process.poll() is None:
+                process.send_signal(signal.SIGINT)
+        for process in [*started.values(), router]:
+            try:
+                process.wait(timeout=WAIT_S)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
+    folder = runs / scenario.name
+    metrics = json.loads((folder / "metrics.json").read_text())
+    assert metrics["verdict"] == "ok", metrics.get("verdict_reasons")
+    assert metrics["transport"] == "zenoh" and metrics["lockstep_deadline_misses"] == 0
+    assert metrics["sim_time_s"] == pytest.approx(RECORDER_DURATION_S, abs=0.02)
+    assert set(metrics["processes_elsewhere"]) == {v.name for v in scenario.vehicles} | {"gcs"}
+    assert metrics["tlog_frames"] > 0 and (folder / "fleet.tlog").stat().st_size > 0
+    import numpy as np
+
+    with np.load(folder / "trajectory.npz") as traj:
+        assert traj["t_s"][-1] == pytest.approx(RECORDER_DURATION_S, abs=0.02)
+    assert list(folder.glob("*.png")) and list(folder.glob("*.rrd"))

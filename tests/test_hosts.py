@@ -72,9 +72,16 @@ def test_a_spoke_router_connects_to_the_hub_as_peer_router_and_a_hub_takes_its_i
 
 
 def test_shared_files_without_a_role_are_refused_naming_the_file(scenario, tmp_path) -> None:
-    (tmp_path / "credentials.txt").write_text("physics:x\n")
-    with pytest.raises(FleetError, match=r"--credentials .*: no \S+\.json5 in it; write the fleet's files with"):
+    """The dictionary is needed always; a role's client file only by the host that starts that role, and its
+    absence names the file (a compose service holds its own secrets, not every role's)."""
+    with pytest.raises(FleetError, match=r"--credentials .*: no credentials\.txt in it; write the fleet's files"):
         shared_access_control(scenario, tmp_path)
+    (tmp_path / "credentials.txt").write_text("physics:x\n")
+    (tmp_path / "physics.json5").write_text("{}\n")
+    files = shared_access_control(scenario, tmp_path)
+    files.require(["physics"])
+    with pytest.raises(FleetError, match=r"--credentials .*: no usv3\.json5 in it, for the usv3 this host starts"):
+        files.require(["physics", "usv3"])
 
 
 def test_a_silence_is_wall_time_without_a_frame_and_one_still_open_ends_the_list() -> None:
