@@ -29,6 +29,8 @@ class SafetyRadii:
 def violations(distance_m: np.ndarray, limit_m: float) -> int:
     """How many times a distance series enters the region below ``limit_m``."""
     below = distance_m < limit_m
+    if below.size == 0:  # nothing recorded: a run that never started is judged incomplete, not here
+        return 0
     return int(below[0]) + int(np.count_nonzero(below[1:] & ~below[:-1]))
 
 

@@ -95,3 +95,27 @@ def test_the_worst_verdict_wins_and_every_reason_is_kept():
     assert reasons[0].startswith("usv1 was killed") and "tilted" in reasons[1] and "contacts" in reasons[2]
     assert worst_of(["ok", "unsafe", "diverged"]) == "diverged" and worst_of([]) == "ok"
     assert [EXIT_CODES[v] for v in ("ok", "unsafe", "diverged", "incomplete")] == [0, 1, 3, 4]
+
+
+def test_a_run_that_recorded_nothing_gets_its_metrics_and_is_incomplete():
+    """A launcher that heard no state (its fleet never reached it: a router that refused its spoke) still writes
+    metrics.json: every figure computed from zero samples, the verdict incomplete, not a traceback."""
+    from pathlib import Path
+
+    from fleet.build import RunOptions
+    from fleet.run import conclude, obstacle_radii, run_metrics, run_status, scenario_constants
+    from gcs.build import build_recorder
+    from gcs.fence_history import FenceHistory
+    from scenario.schema import load_scenario
+
+    scenario = load_scenario(Path(__file__).resolve().parent.parent / "scenarios" / "case1.toml")
+    traj = build_recorder(scenario, "f").arrays()
+    traj.update(scenario_constants(scenario))
+    fences = FenceHistory.of_scenario({v.sysid: v.kind for v in scenario.vehicles}, scenario.obstacles)
+    traj.update(fences.arrays())
+    traj.update(obstacle_radii(scenario, [tuple(c) for c in traj["obstacles_xy_m"]], fences.radii_lower_m()))
+    metrics = run_metrics(scenario, RunOptions(), traj, 1.0)
+    conclude(scenario, traj, metrics, run_status(traj, 4.0, []))
+    assert metrics["sim_time_s"] == 0.0 and metrics["radius_violations"] == 0 and metrics["collisions"] == 0
+    assert (metrics["verdict"], metrics["verdict_reasons"]) == ("incomplete", ["recorded 0 s of sim time of the 4 s "
+                                                                               "asked for"])
