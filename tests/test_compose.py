@@ -476,32 +476,44 @@ def _native(command: list[str], mounts: dict[str, str]) -> list[str]:
 
 
 @pytest.mark.timeout(240)
+@pytest.mark.parametrize("layout", ["one-host", "split"])
 def test_the_recorder_service_writes_the_run_folder_natively(scenario: Scenario, options: RunOptions,
-                                                             tmp_path: Path) -> None:
+                                                             tmp_path: Path, layout: str) -> None:
     """docker-compose.yml's commands (rendered for 4 s), run as processes: the router service with its hub flags,
     the recorder, the vehicles and the GCS, each with its own client file and the env file's signing key, the
-    compose endpoint, scenario, secrets and runs volume mapped to loopback and host paths (the bridge is left
-    out: its UDP target is the Docker host). The recorder ends with exit 0 and the run folder `fleet up --out`
-    writes: metrics.json with verdict ok over the whole run, trajectory.npz, fleet.tlog, the figures, the .rrd."""
-    doc = compose.compose_document(compose.SCENARIO_IN_CONTAINER, scenario, options, RECORDER_DURATION_S,
-                                   scenario_on_host=SCENARIO_ON_HOST)
+    compose endpoints, scenario, secrets and runs volume mapped to loopback and host paths (the bridge is left
+    out: its UDP target is the Docker host); "split" is docker-compose.split.yml's two profiles, usv3 and usv4
+    behind host-b's router. The recorder ends with exit 0 and the run folder `fleet up --out` writes:
+    metrics.json with verdict ok over the whole run, trajectory.npz, fleet.tlog, the figures, the .rrd."""
+    from fleet.compose_split import HUB_HOST, spoke_router, split_compose_document
+
+    if layout == "split":
+        doc = split_compose_document(compose.SCENARIO_IN_CONTAINER, scenario, options, RECORDER_DURATION_S, SPOKES,
+                                     scenario_on_host=SCENARIO_ON_HOST)
+    else:
+        doc = compose.compose_document(compose.SCENARIO_IN_CONTAINER, scenario, options, RECORDER_DURATION_S,
+                                       scenario_on_host=SCENARIO_ON_HOST)
+    services = doc["services"]
+    routers_of = {name: f"tcp/127.0.0.1:{free_port()}" for name in services if name.startswith(compose.ROUTER_SERVICE)}
     acl, runs = tmp_path / "secrets", tmp_path / "runs"
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    hub = routers_of[compose.ROUTER_SERVICE]
     assert fleet_cli.main(["access-control", str(REPO_ROOT / SCENARIO_ON_HOST), "--out", str(acl), "--fleet-id",
-                           compose.COMPOSE_FLEET_ID, "--listen", endpoint]) == 0
-    mounts = {compose.ROUTER_ENDPOINT: endpoint, compose.SCENARIO_IN_CONTAINER: str(REPO_ROOT / SCENARIO_ON_HOST),
+                           compose.COMPOSE_FLEET_ID, "--listen", hub]) == 0
+    mounts = {compose.SCENARIO_IN_CONTAINER: str(REPO_ROOT / SCENARIO_ON_HOST), f"tcp/{HUB_HOST}:7447": hub,
               compose.ROUTER_CONFIG_IN_CONTAINER: str(acl / "router.json5"), SECRETS_IN_CONTAINER: str(acl),
               compose.RUNS_IN_CONTAINER + f"/{scenario.name}": str(runs / scenario.name),
+              **{f"tcp/{name}:{compose.ROUTER_PORT}": endpoint for name, endpoint in routers_of.items()},
               **{f"{SECRETS_IN_CONTAINER}/{p.name}": str(p) for p in acl.iterdir()}}
+    assert layout == "one-host" or spoke_router("host-b") in routers_of
     key = SigningKey.generate()
     env = {**os.environ, "FLEET_SIGNING_KEY": key.secret.hex(), "PYTHONUNBUFFERED": "1"}
-    services = doc["services"]
-    router = _router(*_native(services[compose.ROUTER_SERVICE]["command"], mounts)[4:], "--listen", endpoint)
     logs = tmp_path / "logs"
     logs.mkdir()
-    started: dict[str, subprocess.Popen] = {}
+    routers, started = [], {}
     try:
-        for name in [n for n in services if n not in (compose.ROUTER_SERVICE, "bridge")]:
+        for name, endpoint in routers_of.items():
+            routers.append(_router(*_native(services[name]["command"], mounts)[4:], "--listen", endpoint))
+        for name in [n for n in services if n not in routers_of and n != "bridge"]:
             with open(logs / f"{name}.log", "w") as out:
                 started[name] = subprocess.Popen(_native(services[name]["command"], mounts), cwd=tmp_path, env=env,
                                                  stdout=out, stderr=subprocess.STDOUT)
@@ -509,10 +521,10 @@ def test_the_recorder_service_writes_the_run_folder_natively(scenario: Scenario,
         said = (logs / f"{compose.RECORDER_SERVICE}.log").read_text(errors="replace")
         assert code == 0, said[-3000:]
     finally:
-        for process in [*started.values(), router]:
+        for process in [*started.values(), *routers]:
             if process.poll() is None:
                 process.send_signal(signal.SIGINT)
-        for process in [*started.values(), router]:
+        for process in [*started.values(), *routers]:
             try:
                 process.wait(timeout=WAIT_S)
             except subprocess.TimeoutExpired:
