@@ -13,16 +13,19 @@ packages, so each worker machine has the same version installed (and the scenari
 absolute paths: a shared or identical checkout). The local fork pool (fleet/pool.py) stays the
 default.
 
-:func:`run_on_cluster` is the one entry point, for any sweep (``fleet stress``, a study): it submits
-``function(item)`` for every item and hands each result, or the exception its task ended with
+:func:`run_on_cluster` is the one entry point, for any sweep (``fleet stress``, ``fleet study``): it
+submits ``function(item)`` for every item and hands each result, or the exception its task ended with
 (a worker that died more often than the scheduler's ``allowed-failures``: KilledWorker), to
-``on_result`` as it comes.
+``on_result`` as it comes; :func:`cluster_sweep` is the sweeps' use of it, with a progress bar and a
+failed record for each task that failed, as the local pool gives.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, TypeVar
+
+from fleet.progress import ProgressBar
 
 from scenario.errors import FleetError
 
@@ -49,3 +52,24 @@ def run_on_cluster(function: Callable[[Any], Any], items: Sequence[Any], address
                 on_result(item, None, exc)
             else:
                 on_result(item, result, None)
+
+
+Item = TypeVar("Item")
+Record = TypeVar("Record")
+
+
+def cluster_sweep(work: Callable[[Item], Record], items: Sequence[Item], address: str,
+                  failed: Callable[[Item, str], Record], label: str = "runs") -> list[Record]:
+    """``work(item)`` for every item on the cluster at ``address``, with a progress bar; records in the items'
+    order, ``failed(item, reason)`` for a task that failed (the local pool's ``run_pool`` contract)."""
+    records: dict[int, Record] = {}
+    index = {id(item): i for i, item in enumerate(items)}
+    with ProgressBar(label, unit="run") as bar:
+        def filed(item: Item, record: Record | None, error: BaseException | None) -> None:
+            records[index[id(item)]] = record if error is None else failed(
+                item, f"its task failed on the cluster: {type(error).__name__}: {error}")
+            bar.update(len(records), len(items))
+
+        bar.update(0, len(items))
+        run_on_cluster(work, items, address, filed)
+    return [records[i] for i in range(len(items))]

@@ -26,11 +26,10 @@ from pathlib import Path
 from typing import Any
 
 from fleet.build import RunOptions
-from fleet.cluster import run_on_cluster
+from fleet.cluster import cluster_sweep
 from scenario.link_options import LinkSettings, settings_scenario
 from fleet.output import prepare_folder, write_json_atomic
 from fleet.pool import run_pool
-from fleet.progress import ProgressBar
 from fleet.verdict import EXIT_CODES, INCOMPLETE, VERDICTS, worst_of
 from scenario.schema import load_scenario
 
@@ -114,16 +113,8 @@ def run_grid(job: StressJob, runs: list[StressRun], jobs: int, cluster: str | No
                    if job.transport == "memory" else None)
         return run_pool(functools.partial(run_one, job), runs, jobs, functools.partial(failed_record, job), "stress",
                         warm_up)
-    records: dict[int, dict[str, Any]] = {}
-    with ProgressBar("stress", unit="run") as bar:
-        def filed(run: StressRun, record: dict[str, Any] | None, error: BaseException | None) -> None:
-            records[run.index] = record if error is None else failed_record(
-                job, run, f"its task failed on the cluster: {type(error).__name__}: {error}")
-            bar.update(len(records), len(runs))
-
-        bar.update(0, len(runs))
-        run_on_cluster(functools.partial(run_one, job), runs, cluster, filed)
-    return [records[i] for i in sorted(records)]
+    return cluster_sweep(functools.partial(run_one, job), runs, cluster, functools.partial(failed_record, job),
+                         "stress")
 
 
 def radio_figures(record: dict[str, Any]) -> tuple[float | None, float | None]:

@@ -15,6 +15,11 @@ record, DIR/study.csv one row per member, the figures show where each claim
 holds; the command prints the members and the claims' tally per axis. It exits
 0 when every run was made (whatever the claims and verdicts: a study reports),
 4 when a run could not be made (its row says why).
+
+The runs go ``--jobs`` at a time to the local fork pool, or with ``--cluster ADDRESS`` to a Dask
+distributed cluster (fleet/cluster.py). A member's task carries its scenario document, read here, and
+brings its runs' metrics back, written here: a worker needs the project installed, not this
+machine's files.
 """
 
 from __future__ import annotations
@@ -30,12 +35,14 @@ from typing import Any
 
 from fleet import claims
 from fleet.build import RunOptions
+from fleet.cluster import cluster_sweep
 from fleet.output import prepare_folder, write_json_atomic
 from fleet.pool import run_pool
 from fleet.verdict import EXIT_CODES, INCOMPLETE, OK
 from scenario.errors import FleetError
 from scenario.generate import LEADERS, FleetSpec, generate
-from scenario.schema import load_scenario
+from scenario.layering import layered_document
+from scenario.schema import Scenario, load_scenario, parse_scenario
 from scenario.shapes import FORMATIONS, GRAPHS
 
 VARIANTS = {"proposed": ("proposed", True), "baseline": ("baseline", True), "unquantized": ("proposed", False)}
@@ -51,6 +58,12 @@ class Member:
     scenario_path: Path
     run_seed: int
     axes: dict[str, Any]
+    document: dict[str, Any] = dataclasses.field(default_factory=dict)  # the layered TOML, read by the launcher
+
+    def scenario(self) -> Scenario:
+        """The member's scenario, from its document (the file where none was read)."""
+        return parse_scenario(self.document, str(self.scenario_path)) if self.document \
+            else load_scenario(self.scenario_path)
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -90,7 +103,8 @@ def generated_members(specs: list[FleetSpec], family_dir: Path) -> tuple[list[Me
         path.write_text(g.text, encoding="utf-8")
         members.append(Member(g.document["name"], path, 0, {
             "size": f"{spec.uavs}x{spec.usvs}", "uavs": spec.uavs, "usvs": spec.usvs, "formation": spec.formation,
-            "graph": spec.graph, "leader": spec.leader, "obstacles": spec.obstacles, "seed": spec.seed}))
+            "graph": spec.graph, "leader": spec.leader, "obstacles": spec.obstacles, "seed": spec.seed},
+            layered_document(path)))
     return members, skipped
 
 
@@ -99,19 +113,21 @@ def file_members(paths: list[Path], seeds: int, first_seed: int) -> list[Member]
     members = []
     for path in paths:
         s = load_scenario(path)
+        document = layered_document(path)
         kinds = [v.kind for v in s.vehicles]
         for seed in range(first_seed, first_seed + seeds):
             name = path.stem if seeds == 1 and seed == 0 else f"{path.stem}-seed{seed}"
             members.append(Member(name, path, seed, {
                 "size": f"{kinds.count('uav')}x{kinds.count('usv')}", "uavs": kinds.count("uav"),
                 "usvs": kinds.count("usv"), "formation": "", "graph": "", "leader": s.leader.path,
-                "obstacles": len(s.obstacles), "seed": seed, "scenario": str(path)}))
+                "obstacles": len(s.obstacles), "seed": seed, "scenario": str(path)}, document))
     return members
 
 
 def study_member(job: StudyJob, member: Member) -> dict[str, Any]:
-    """The member's three runs (metrics.json each kept), the quantized-unquantized difference and its claims;
-    a member whose runs cannot be made gets its error and no claims."""
+    """The member's three runs (each run's metrics under ``metrics``, for :func:`keep_metrics`), the
+    quantized-unquantized difference and its claims; a member whose runs cannot be made gets its error and
+    no claims."""
     try:
         return _study_member(job, member)
     except Exception as exc:  # one member's failure is its record, not the study's
@@ -121,20 +137,27 @@ def study_member(job: StudyJob, member: Member) -> dict[str, Any]:
 def _study_member(job: StudyJob, member: Member) -> dict[str, Any]:
     from fleet.run import run_in_memory
 
-    scenario = load_scenario(member.scenario_path)
-    runs, trajectories = {}, {}
+    scenario = member.scenario()
+    runs, trajectories, metrics = {}, {}, {}
     for variant, (controller, quantization) in VARIANTS.items():
         options = RunOptions(gains=job.gains, controller=controller, quantization=quantization,
                              seed=member.run_seed, fleet_id="study")
         result = run_in_memory(scenario, options, job.duration_s)
-        folder = prepare_folder(job.out_dir / "runs" / member.name / variant)
-        write_json_atomic(folder / "metrics.json", result.metrics)
+        metrics[variant] = result.metrics
         runs[variant] = {k: result.metrics.get(k) for k in claims.RUN_KEYS}
         if variant != "baseline":
             trajectories[variant] = result.trajectory
     difference = claims.trajectory_difference_m(trajectories["proposed"], trajectories["unquantized"])
     return {**_identity(member), "runs": runs, "quantization_difference_m": difference,
-            "claims": claims.judge(runs, difference, job.tolerance_m), "error": None}
+            "claims": claims.judge(runs, difference, job.tolerance_m), "error": None, "metrics": metrics}
+
+
+def keep_metrics(out_dir: Path, record: dict[str, Any]) -> dict[str, Any]:
+    """Write each of a member's runs' metrics.json under ``out_dir/runs/MEMBER/VARIANT``; the record without them."""
+    record = dict(record)
+    for variant, metrics in record.pop("metrics", {}).items():
+        write_json_atomic(prepare_folder(out_dir / "runs" / record["name"] / variant) / "metrics.json", metrics)
+    return record
 
 
 def failed_member(job: StudyJob, member: Member, error: str) -> dict[str, Any]:
@@ -251,6 +274,10 @@ def add_study_command(sub: argparse._SubParsersAction, positive_int, positive_fl
     p.add_argument("--quantization-tolerance-m", type=positive_float, default=0.1, metavar="M",
                    help="the quantized run within this of the unquantized: the claim holds (default: %(default)s)")
     p.add_argument("--jobs", type=positive_int, default=_cores(), help="runs at a time (default: the cores, %(default)s)")
+    p.add_argument("--cluster", default=None, metavar="ADDRESS",
+                   help="run the members on the Dask distributed cluster whose scheduler is there, e.g. "
+                        "tcp://10.0.0.5:8786, instead of a local pool (--jobs unused; pip install '.[cluster]', "
+                        "docs/deployment.md)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.set_defaults(handler=cmd_study)
 
@@ -275,11 +302,14 @@ def cmd_study(args: argparse.Namespace) -> int:
         if not members:
             raise FleetError("no member of the family can be generated (each is said above)")
     job = StudyJob(out, args.duration, args.gains, args.quantization_tolerance_m)
-    print(f"study: {len(members)} members, {len(members) * len(VARIANTS)} runs ({min(args.jobs, len(members))} "
-          f"members at a time)", file=sys.stderr)
-    warm_up = functools.partial(_warm_up, members[0])
-    records = run_pool(functools.partial(study_member, job), members, args.jobs,
-                       functools.partial(failed_member, job), "study", warm_up)
+    where = f"on the cluster at {args.cluster}" if args.cluster else f"{min(args.jobs, len(members))} members at a time"
+    print(f"study: {len(members)} members, {len(members) * len(VARIANTS)} runs ({where})", file=sys.stderr)
+    work, failed = functools.partial(study_member, job), functools.partial(failed_member, job)
+    if args.cluster:
+        records = cluster_sweep(work, members, args.cluster, failed, "study")
+    else:
+        records = run_pool(work, members, args.jobs, failed, "study", functools.partial(_warm_up, members[0]))
+    records = [keep_metrics(out, r) for r in records]
     rows = [flat_row(r) for r in records]
     write_json_atomic(out / "study.json", {"tolerance_m": args.quantization_tolerance_m, "gains": args.gains,
                                            "duration_s": args.duration, "members": records,
@@ -305,4 +335,4 @@ def _warm_up(member: Member) -> None:
     """Load the compiled kernels once before the workers fork (they inherit them)."""
     from fleet.run import run_in_memory
 
-    run_in_memory(load_scenario(member.scenario_path), RunOptions(fleet_id="studywarm"), WARM_UP_S)
+    run_in_memory(member.scenario(), RunOptions(fleet_id="studywarm"), WARM_UP_S)

@@ -1,4 +1,5 @@
-"""`fleet stress --cluster ADDRESS`: a sweep on a Dask distributed cluster gives the rows of the local pool.
+"""`fleet stress --cluster ADDRESS` and `fleet study --cluster ADDRESS`: a sweep on a Dask distributed cluster
+gives the rows of the local pool.
 
 The test starts its own cluster on loopback, as docs/deployment.md starts one on several machines: a
 `dask scheduler` on a free port (it writes its address to a scheduler file) and a `dask worker` with
@@ -82,6 +83,39 @@ def test_a_sweep_on_a_cluster_gives_the_rows_of_the_local_pool(scheduler_address
         assert "error" not in a and "error" not in b
         assert {k: v for k, v in a.items() if k not in WALL_CLOCK_KEYS} == \
             {k: v for k, v in b.items() if k not in WALL_CLOCK_KEYS}, a["run"]
+
+
+def _study(out: Path, *where: str) -> dict:
+    done = subprocess.run([sys.executable, "-m", "fleet.cli", "study", "--scenario", CASE1, "--seeds", "2",
+                           "--duration", "2", "--no-figures", "--out", str(out), *where],
+                          cwd=ROOT, capture_output=True, text=True, timeout=240)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return json.loads((out / "study.json").read_text())
+
+
+def _without_wall_clock(value):
+    if isinstance(value, dict):
+        return {k: _without_wall_clock(v) for k, v in value.items() if k not in WALL_CLOCK_KEYS}
+    if isinstance(value, list):
+        return [_without_wall_clock(v) for v in value]
+    return value
+
+
+def test_a_study_on_a_cluster_gives_the_records_and_metrics_of_the_local_pool(scheduler_address: str,
+                                                                              tmp_path: Path) -> None:
+    """Case 1 with run seeds 0 and 1, 2 s, on the cluster and with `--jobs 2`: the same study records (claims,
+    figures, verdicts) but for wall-clock timings, and each of the six runs' metrics.json written here by the
+    launcher from what the tasks brought back, equal likewise."""
+    local = _study(tmp_path / "local", "--jobs", "2")
+    remote = _study(tmp_path / "cluster", "--cluster", scheduler_address)
+    assert [m["name"] for m in remote["members"]] == ["case1-seed0", "case1-seed1"]
+    assert all(m["error"] is None for m in remote["members"])
+    assert _without_wall_clock(local) == _without_wall_clock(remote)
+    kept = sorted(p.relative_to(tmp_path / "cluster") for p in (tmp_path / "cluster").rglob("metrics.json"))
+    assert len(kept) == 6
+    for path in kept:
+        a, b = (json.loads((tmp_path / where / path).read_text()) for where in ("local", "cluster"))
+        assert _without_wall_clock(a) == _without_wall_clock(b), path
 
 
 def test_an_unreachable_cluster_is_one_line_and_exit_2(tmp_path: Path) -> None:

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from fleet.claims import CLAIMS, judge, tally, trajectory_difference_m, where_table
-from fleet.study import Member, StudyJob, family_specs, file_members, generated_members, study_member
+from fleet.study import (Member, StudyJob, family_specs, file_members, generated_members, keep_metrics,
+                         study_member)
 from scenario.generate import FleetSpec
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -70,8 +71,8 @@ def test_scenario_files_are_members_once_per_run_seed_and_the_seed_draws_their_j
     assert [(m.name, m.run_seed) for m in members] == [("case2-jitter-seed1", 1), ("case2-jitter-seed2", 2)]
     assert members[0].axes["size"] == "1x4" and members[0].axes["leader"] == "line_sine"
     job = StudyJob(tmp_path, 0.5, "default", 0.1)
-    records = [study_member(job, m) for m in members]
-    assert all(r["error"] is None for r in records)
+    records = [keep_metrics(tmp_path, study_member(job, m)) for m in members]
+    assert all(r["error"] is None and "metrics" not in r for r in records)
     rms = [r["runs"]["proposed"]["formation_error_rms_mean_m"] for r in records]
     assert rms[0] != rms[1]
     for variant in ("proposed", "baseline", "unquantized"):
