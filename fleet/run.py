@@ -23,6 +23,7 @@ from comms.link_plan import NodeLinks
 from comms.mavlink_codec import as_fence_carries
 from comms.wire import PHYSICS_SYSID, RECORDER_SYSID, FleetWire
 from fleet import metrics
+from fleet.neighbourhood import Neighbourhood, reach_margin_m
 from fleet.verdict import HealthLimits, verdict
 from scenario.links import fleet_links, links_report
 from fleet.build import RunOptions, ground_control_for, physics_for, vehicle_for
@@ -49,15 +50,17 @@ def run_in_memory(scenario: Scenario, options: RunOptions, duration_s: float | N
                   progress: ProgressCallback | None = None) -> RunResult:
     """Run the scenario and return its trajectory and metrics."""
     duration_s = scenario.time.duration_s if duration_s is None else duration_s
-    bus = MemoryBus(carry=_wire_carry(scenario) if options.wire_fidelity else None)
+    vehicles = [vehicle_for(scenario, v.name, options) for v in scenario.vehicles]
+    links = fleet_links(scenario, options.seed, options.signing)
+    hood = None if links is not None else _neighbourhood(scenario, vehicles)  # a link model sees every frame
+    bus = MemoryBus(carry=_wire_carry(scenario) if options.wire_fidelity else None,
+                    audience=None if hood is None else hood.audience)
     physics = physics_for(scenario, options)
     physics_inbox = _subscribe_all(bus, physics.subscriptions())
     gcs = ground_control_for(scenario, options)
-    vehicles = [vehicle_for(scenario, v.name, options) for v in scenario.vehicles]
-    raw_inboxes = [_subscribe_all(bus, v.subscriptions(options.fleet_id)) for v in vehicles]
+    raw_inboxes = [_subscribe_all(bus, v.subscriptions(options.fleet_id), v.sysid) for v in vehicles]
     recorder = build_recorder(scenario, options.fleet_id)
     recorder_inbox = _subscribe_all(bus, recorder.subscriptions())
-    links = fleet_links(scenario, options.seed, options.signing)
     inboxes = [_initialising(node, inbox) for node, inbox in zip(vehicles, raw_inboxes)]
     if links is not None:
         inboxes = [_through(links.receiver(v.sysid), inbox) for v, inbox in zip(scenario.vehicles, inboxes)]
@@ -67,7 +70,10 @@ def run_in_memory(scenario: Scenario, options: RunOptions, duration_s: float | N
     physics.warm_up()
     for node in vehicles:
         node.warm_up()
-    _publish(bus, physics.states())
+    first_states = physics.states()
+    if hood is not None:
+        hood.seed([msg for _, msg in first_states], max(v.setup.usv_hand_point_distance_m for v in vehicles))
+    _publish(bus, first_states)
     started = time.perf_counter()
     stopped, interrupted = None, False
     t = physics.time_s
@@ -76,6 +82,8 @@ def run_in_memory(scenario: Scenario, options: RunOptions, duration_s: float | N
             t = physics.time_s
             _publish(bus, gcs.step(t))
             heard = [drain(t) for drain in inboxes]
+            if hood is not None:
+                hood.begin_tick()
             for node, inbox in zip(vehicles, heard):
                 _publish(bus, node.step(inbox, t))
             recorder.sample(t, recorder_inbox())
@@ -163,9 +171,15 @@ def _wire_carry(s: Scenario) -> Callable[[Message], Message]:
     return FleetWire(RECORDER_SYSID, {v.sysid: v.kind for v in s.vehicles}).round_trip
 
 
-def _subscribe_all(bus: MemoryBus, key_exprs: list[str]) -> Callable[..., list[Message]]:
+def _neighbourhood(s: Scenario, vehicles: list[VehicleNode]) -> Neighbourhood:
+    """Who hears each position report in memory (fleet.neighbourhood), its margin from the scenario."""
+    every = max(v.broadcast_every for v in vehicles)
+    return Neighbourhood(vehicles, reach_margin_m(s.plausibility.speed_max_m_s, s.time.control_period_s, every))
+
+
+def _subscribe_all(bus: MemoryBus, key_exprs: list[str], owner: int | None = None) -> Callable[..., list[Message]]:
     """A drain of every subscription; it takes (and ignores) the sim time, as :func:`_through`'s does."""
-    subs = [bus.subscribe(k) for k in key_exprs]
+    subs = [bus.subscribe(k, owner) for k in key_exprs]
 
     def drain(_now_s: float = 0.0) -> list[Message]:
         out: list[Message] = []
