@@ -22,6 +22,15 @@ class Subscription(Protocol):
 
 
 class Bus(Protocol):
+    def _matching(self, key: str) -> list[MemorySubscription]:
+        """The subscriptions whose key expression matches ``key``: a plain expression by lookup, only those
+        with a wildcard by matching (a fleet's N vehicles share a few)."""
+        subs = list(self._by_expr.get(key, ()))
+        for expr, group in self._by_expr.items():
+            if "*" in expr and key_matches(expr, key):
+                subs += group
+        return subs
+
     def publish(self, key: str, message: Message) -> None: ...
 
     def subscribe(self, key_expr: str) -> Subscription: ...
@@ -72,7 +81,7 @@ class MemoryBus:
     """
 
     def __init__(self, carry: Callable[[Message], Message] | None = None, audience: Audience | None = None) -> None:
-        self._subscriptions: list[MemorySubscription] = []
+        self._by_expr: dict[str, list[MemorySubscription]] = {}
         self._routes: dict[str, _Route] = {}
         self._carry = carry
         self._audience = audience
@@ -80,14 +89,23 @@ class MemoryBus:
 
     def subscribe(self, key_expr: str, owner: int | None = None) -> MemorySubscription:
         sub = MemorySubscription(key_expr, owner)
-        self._subscriptions.append(sub)
+        self._by_expr.setdefault(key_expr, []).append(sub)
         self._routes.clear()
         return sub
+
+    def _matching(self, key: str) -> list[MemorySubscription]:
+        """The subscriptions whose key expression matches ``key``: a plain expression by lookup, only those
+        with a wildcard by matching (a fleet's N vehicles share a few)."""
+        subs = list(self._by_expr.get(key, ()))
+        for expr, group in self._by_expr.items():
+            if "*" in expr and key_matches(expr, key):
+                subs += group
+        return subs
 
     def publish(self, key: str, message: Message) -> None:
         route = self._routes.get(key)
         if route is None:
-            route = _Route([s for s in self._subscriptions if key_matches(s.key_expr, key)])
+            route = _Route(self._matching(key))
             self._routes[key] = route
         self.published += 1
         if self._carry is not None:

@@ -82,6 +82,7 @@ class FormationGuidance:
         self._active: tuple[int, ...] | None = None
         self.last_error: tuple[float, float] = (0.0, 0.0)
         self.offsets = OffsetFrame(gains.offset_frame, gains.heading_speed_min_m_s)
+        self._peer_rank = {s: k for k, s in enumerate(role.peers_to_avoid)}
 
     def heard(self, sysid: int, time_s: float, x_m: float, y_m: float, vx_m_s: float, vy_m_s: float) -> None:
         """Record a position broadcast (own broadcasts, and reports older than the one held, are ignored)."""
@@ -201,7 +202,7 @@ class FormationGuidance:
         r = self.radii
         fx = fy = 0.0
         if self.role.avoids_collisions:
-            peers = [self.positions[s] for s in self.role.peers_to_avoid if s in self.positions]
+            peers = self._peer_positions()
             fx, fy = field_sum(p[0], p[1], peers, r.collision_lower_m, r.collision_upper_m, r.barrier_margin_m)
             if self.obstacle_radii_m:
                 ox = oy = 0.0
@@ -217,3 +218,9 @@ class FormationGuidance:
             fy += oy
         return fx, fy
 
+    def _peer_positions(self) -> list[tuple[float, float]]:
+        """The positions held of ``peers_to_avoid``, in that order (the field's sum is taken in it)."""
+        held, rank = self.positions, self._peer_rank
+        if len(held) >= len(rank):
+            return [held[s] for s in self.role.peers_to_avoid if s in held]
+        return [held[s] for s in sorted((s for s in held if s in rank), key=rank.__getitem__)]
