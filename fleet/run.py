@@ -23,7 +23,7 @@ from comms.link_plan import NodeLinks
 from comms.mavlink_codec import as_fence_carries
 from comms.wire import PHYSICS_SYSID, RECORDER_SYSID, FleetWire
 from fleet import metrics
-from fleet.neighbourhood import Neighbourhood, reach_margin_m
+from fleet.neighbourhood import NARROW_FROM_VEHICLES, Neighbourhood, reach_margin_m
 from fleet.verdict import HealthLimits, verdict
 from scenario.links import fleet_links, links_report
 from fleet.build import RunOptions, ground_control_for, physics_for, vehicle_for
@@ -52,7 +52,8 @@ def run_in_memory(scenario: Scenario, options: RunOptions, duration_s: float | N
     duration_s = scenario.time.duration_s if duration_s is None else duration_s
     vehicles = [vehicle_for(scenario, v.name, options) for v in scenario.vehicles]
     links = fleet_links(scenario, options.seed, options.signing)
-    hood = None if links is not None else _neighbourhood(scenario, vehicles)  # a link model sees every frame
+    narrow = links is None and len(vehicles) >= NARROW_FROM_VEHICLES  # a link model sees every frame
+    hood = _neighbourhood(scenario, vehicles) if narrow else None
     bus = MemoryBus(carry=_wire_carry(scenario) if options.wire_fidelity else None,
                     audience=None if hood is None else hood.audience)
     physics = physics_for(scenario, options)
