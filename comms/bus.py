@@ -22,15 +22,6 @@ class Subscription(Protocol):
 
 
 class Bus(Protocol):
-    def _matching(self, key: str) -> list[MemorySubscription]:
-        """The subscriptions whose key expression matches ``key``: a plain expression by lookup, only those
-        with a wildcard by matching (a fleet's N vehicles share a few)."""
-        subs = list(self._by_expr.get(key, ()))
-        for expr, group in self._by_expr.items():
-            if "*" in expr and key_matches(expr, key):
-                subs += group
-        return subs
-
     def publish(self, key: str, message: Message) -> None: ...
 
     def subscribe(self, key_expr: str) -> Subscription: ...
