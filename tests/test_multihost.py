@@ -7,7 +7,8 @@ Both launchers sign with one key and apply access control with one set of files 
 `fleet access-control`, so every frame the fleet needs crosses the hosts signed and allowed.
 
 The scenarios are Case 1 and a hand-written fleet of eight (tests/data/fleet8.toml); any other is
-added with ``FLEET_MULTIHOST_SCENARIOS=path[:path...]``. Skipped where namespaces cannot be made
+added with ``FLEET_MULTIHOST_SCENARIOS=path[:path...]``, and the equivalence run lengthened with
+``FLEET_MULTIHOST_DURATION_S`` (default 3 s; docs/scale.md runs a generated 50-vessel fleet so). Skipped where namespaces cannot be made
 (not root, no ``ip netns``). Every wait is on a condition with a timeout.
 """
 
@@ -37,7 +38,7 @@ SCENARIOS = [CASE1, ROOT / "tests" / "data" / "fleet8.toml",
              *(Path(p) for p in os.environ.get("FLEET_MULTIHOST_SCENARIOS", "").split(os.pathsep) if p)]
 PORT = 7447  # each namespace is new: nothing else listens in it
 HUB = f"tcp/{HOST_A_ADDRESS}:{PORT}"
-EQUIVALENCE_S = 3.0
+EQUIVALENCE_S = float(os.environ.get("FLEET_MULTIHOST_DURATION_S", "3"))
 # A deadline that passes changes the run (the physics holds a command): the equivalence asks that none does.
 # On this shared 2-core machine processes were seen starved for many seconds under load (silences of up to
 # 15 s at load 40-50), so the deadline is raised to one no process can be starved for within the test's own
