@@ -17,7 +17,7 @@
 # The recorder service is the launcher with the physics as its child: it writes the run folder into
 # runs/compose/case1 as the host user FLEET_UID:FLEET_GID of .env, as `fleet up --out` does:
 #
-#     printf 'FLEET_UID=%s\nFLEET_GID=%s\n' "$(id -u)" "$(id -g)" > .env
+#     mkdir -p runs/compose && printf 'FLEET_UID=%s\nFLEET_GID=%s\n' "$(id -u)" "$(id -g)" > .env
 # The bridge service serves stock ground stations (docs/bridge.md): MAVProxy on tcp:127.0.0.1:5760,
 # QGroundControl on the host's UDP 14550.
 # MAVLink 2 signing on: every fleet service reads FLEET_SIGNING_KEY from ./docker/signing.env (git ignores it);

@@ -85,7 +85,9 @@ RUNS_ON_HOST = "./runs/compose"
 RUNS_IN_CONTAINER = "/runs"
 RUN_AS_HOST_USER = ("${FLEET_UID:?set FLEET_UID and FLEET_GID to your ids in .env (docs/deployment.md)}:"
                     "${FLEET_GID:?set FLEET_UID and FLEET_GID to your ids in .env (docs/deployment.md)}")
-HOST_USER_ENV = "printf 'FLEET_UID=%s\\nFLEET_GID=%s\\n' \"$(id -u)\" \"$(id -g)\" > .env"
+# the folder made first, as the operator: a bind mount's missing source is made by the Docker daemon, as root
+HOST_USER_ENV = ("mkdir -p runs/compose && printf 'FLEET_UID=%s\\nFLEET_GID=%s\\n' \"$(id -u)\" \"$(id -g)\" "
+                 "> .env")
 
 # A vehicle or the GCS that dies (a kill: exit 137) starts again and rejoins, as `fleet up --restart-killed 3`
 # does; the physics is the clock and does not (a new one would start at t = 0); neither does the router.
@@ -194,7 +196,7 @@ def render_compose(scenario_path_in_container: str, scenario: Scenario, options:
         "#",
         f"#     {SECRETS_COMMAND.format(scenario=host.removeprefix('./'))}",
         f"#     {ROUTER_ACL_COMMAND.format(scenario=host.removeprefix('./'))}",
-        f"# The recorder service is the launcher with the physics as its child: it writes the run folder into",
+        "# The recorder service is the launcher with the physics as its child: it writes the run folder into",
         f"# {RUNS_ON_HOST.removeprefix('./')}/{scenario.name} as the host user FLEET_UID:FLEET_GID of .env, as `fleet up --out` does:",
         "#",
         f"#     {HOST_USER_ENV}",
