@@ -16,7 +16,12 @@ Threading: zenoh runs subscription callbacks on its own threads. A callback
 decodes the payload and appends the message to the subscription's queue under
 a :class:`threading.Condition`, which it notifies, so a lockstep process can
 block in :meth:`ZenohSubscription.wait` until, say, every command of tick k
-has arrived, without polling. ``publish`` may be called from any thread.
+has arrived, without polling. ``publish`` may be called from any thread. By
+default zenoh-python hands each sample to a Python thread of its subscription;
+``direct_callbacks`` runs the callback on zenoh's receiving thread instead, one
+thread wake-up and GIL hand-over fewer per frame (what a client session wants;
+not a router's, whose receiving threads would then wait for the GIL before
+forwarding).
 
 Delivery is what zenoh gives: reliable and in order per publisher and key
 (zenoh's default reliability, RELIABLE, and congestion control BLOCK so
@@ -241,7 +246,8 @@ class ZenohBus(Generic[M]):
     message and raises ValueError on a payload it cannot read; ``rejected`` are
     the ValueError subclasses it raises for a payload it refuses (counted as
     ``rejected`` rather than ``decode_errors``). One publisher is declared per
-    key, on its first publish, and kept until :meth:`close`.
+    key, on its first publish, and kept until :meth:`close`. ``direct_callbacks``:
+    decode on zenoh's receiving thread (see the module docstring).
     """
 
     def __init__(
@@ -254,8 +260,10 @@ class ZenohBus(Generic[M]):
         express: bool = False,
         priority: zenoh.Priority | None = None,
         rejected: tuple[type[ValueError], ...] = (),
+        direct_callbacks: bool = False,
     ) -> None:
         self._session = session
+        self._indirect = not direct_callbacks
         self.rejected = tuple(rejected)
         self._encode = encode
         self._decode = decode
@@ -295,13 +303,15 @@ class ZenohBus(Generic[M]):
             c[_SENT] += 1
             c[_BYTES_SENT] += size
 
-    def subscribe(self, key_expr: str) -> ZenohSubscription[M]:
-        """A subscription collecting every message on keys matching ``key_expr``."""
+    def subscribe(self, key_expr: str, *, remote_only: bool = False) -> ZenohSubscription[M]:
+        """A subscription collecting every message on keys matching ``key_expr``; with ``remote_only``, not
+        those this bus's own session publishes (a vehicle need not decode its own broadcasts)."""
         self._check_open()
         sub = ZenohSubscription(self, key_expr, self._decode)
-        handler = zenoh.handlers.Callback(sub._on_sample, sub._on_drop)
+        handler = zenoh.handlers.Callback(sub._on_sample, sub._on_drop, indirect=self._indirect)
+        origin = zenoh.Locality.REMOTE if remote_only else zenoh.Locality.ANY
         try:
-            sub._subscriber = self._session.declare_subscriber(key_expr, handler)
+            sub._subscriber = self._session.declare_subscriber(key_expr, handler, allowed_origin=origin)
         except zenoh.ZError as exc:
             raise ValueError(f"cannot subscribe to {key_expr!r}: {_reason(exc)}") from None
         with self._lock:

@@ -97,7 +97,9 @@ def run(args: argparse.Namespace) -> int:
     parameters = ParameterServer(node, COMPONENT_ID)
     with ProcessBus(args, args.fleet_id, me.sysid, kinds, MAV_TYPES[me.kind],
                     MessageBounds.from_config(scenario.plausibility), autopilot=MAV_AUTOPILOT_GENERIC) as proc:
-        subs = {keys.parse_key(k)[2]: proc.bus.subscribe(k) for k in node.subscriptions(args.fleet_id)}
+        # its own broadcasts are not for it (the inbox drops them): not delivered, so not decoded
+        subs = {keys.parse_key(k)[2]: proc.bus.subscribe(k, remote_only=keys.parse_key(k)[2] == keys.POSITION)
+                for k in node.subscriptions(args.fleet_id)}
         state_sub = subs[keys.STATE]
         mission = proc.bus.subscribe(keys.vehicle_key(args.fleet_id, me.sysid, keys.MISSION))
         reply_key = keys.vehicle_key(args.fleet_id, me.sysid, keys.MISSION_REPLY)
