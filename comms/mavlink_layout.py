@@ -53,3 +53,16 @@ def announced_length(frame: bytes | bytearray | memoryview, offset: int = 0) -> 
 def message_id(frame: bytes | bytearray | memoryview) -> int:
     """The 24-bit message id of a header."""
     return frame[MSGID_OFFSET] | frame[MSGID_OFFSET + 1] << 8 | frame[MSGID_OFFSET + 2] << 16
+
+
+def checked_frames(payload: bytes) -> list[bytes]:
+    """The frames of a payload whose frames a decode has already checked, split by their announced lengths
+    (nothing is checked again)."""
+    if announced_length(payload) == len(payload):
+        return [payload]
+    frames, offset = [], 0
+    while offset < len(payload):
+        length = announced_length(payload, offset)
+        frames.append(payload[offset:offset + length])
+        offset += length
+    return frames

@@ -32,11 +32,12 @@ from pathlib import Path
 from typing import Any
 
 from comms.loss import SequenceTracker
-from comms.mavlink_codec import CodecError, frame_header
+from comms.mavlink_codec import CodecError
+from comms.mavlink_layout import COMPID_OFFSET, SEQUENCE_OFFSET, SYSID_OFFSET, checked_frames
 from comms.signing import REASONS as SIGNING_REASONS
 from comms.signing import SignatureRejected
 from comms.validation import RejectedMessage
-from comms.wire import FleetWire, NonCanonicalKey, split_frames
+from comms.wire import FleetWire, NonCanonicalKey
 from gcs.tlog import TlogWriter
 
 REFUSED_FILE_NAME = "refused-frames.jsonl"
@@ -104,11 +105,11 @@ class FrameLog:
         return message
 
     def accepted(self, payload: bytes) -> None:
-        """A payload that passed ``FleetWire.decode``: its frames into the tlog, counted per source."""
-        for frame in split_frames(payload):
-            header = frame_header(frame)
-            source = (header.source_system, header.source_component)
-            self.sequences.add(*source, header.sequence)
+        """A payload that passed ``FleetWire.decode``: its frames into the tlog, counted per source (read off
+        their headers: the decode checked every frame, none is parsed twice)."""
+        for frame in checked_frames(payload):
+            source = (frame[SYSID_OFFSET], frame[COMPID_OFFSET])
+            self.sequences.add(*source, frame[SEQUENCE_OFFSET])
             self.bytes[source] += len(frame)
             if self.tlog is not None:
                 self.tlog.write(frame)
