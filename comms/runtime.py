@@ -17,7 +17,7 @@ from collections.abc import Mapping
 from pymavlink.dialects.v20 import common as mavlink2
 
 from comms import cli, keys
-from comms.network import open_session, session_mode, zenoh_config
+from comms.network import open_session, zenoh_config
 from comms.signing_key import signing_key
 from comms.validation import MessageBounds, RejectedMessage
 from comms.wire import FleetWire, HeartbeatMsg
@@ -71,10 +71,8 @@ class ProcessBus:
         self.base_mode = 0  # no mode; a vehicle sets comms.modes.base_mode
         self.stopping = threading.Event()
         self.wire = FleetWire(source_system, vehicle_kinds, signing_key(args), bounds=bounds)
-        config = zenoh_config(args)
-        self.session = open_session(config)
-        self.bus = ZenohBus(self.session, self.wire.encode, self.wire.decode, rejected=(RejectedMessage,),
-                            direct_callbacks=session_mode(config) != "router")  # a router forwards on those threads
+        self.session = open_session(zenoh_config(args))
+        self.bus = ZenohBus(self.session, self.wire.encode, self.wire.decode, rejected=(RejectedMessage,))
         self._heartbeat_key = keys.vehicle_key(fleet_id, source_system, keys.HEARTBEAT)
         self._last_heartbeat = -HEARTBEAT_PERIOD_S
         for sig in (signal.SIGINT, signal.SIGTERM):

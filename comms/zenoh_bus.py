@@ -16,12 +16,12 @@ Threading: zenoh runs subscription callbacks on its own threads. A callback
 decodes the payload and appends the message to the subscription's queue under
 a :class:`threading.Condition`, which it notifies, so a lockstep process can
 block in :meth:`ZenohSubscription.wait` until, say, every command of tick k
-has arrived, without polling. ``publish`` may be called from any thread. By
-default zenoh-python hands each sample to a Python thread of its subscription;
-``direct_callbacks`` runs the callback on zenoh's receiving thread instead, one
-thread wake-up and GIL hand-over fewer per frame (what a client session wants;
-not a router's, whose receiving threads would then wait for the GIL before
-forwarding).
+has arrived, without polling. ``publish`` may be called from any thread.
+zenoh-python hands each sample to a Python thread of its subscription (its
+default): decoding on zenoh's own receiving thread (``indirect=False``, marked
+unstable) measured 5-8 % faster per lockstep tick within the noise, and would
+hold that thread, and the session's reading of its link, for as long as a
+loaded machine keeps the GIL from it.
 
 Delivery is what zenoh gives: reliable and in order per publisher and key
 (zenoh's default reliability, RELIABLE, and congestion control BLOCK so
@@ -246,8 +246,7 @@ class ZenohBus(Generic[M]):
     message and raises ValueError on a payload it cannot read; ``rejected`` are
     the ValueError subclasses it raises for a payload it refuses (counted as
     ``rejected`` rather than ``decode_errors``). One publisher is declared per
-    key, on its first publish, and kept until :meth:`close`. ``direct_callbacks``:
-    decode on zenoh's receiving thread (see the module docstring).
+    key, on its first publish, and kept until :meth:`close`.
     """
 
     def __init__(
@@ -260,10 +259,8 @@ class ZenohBus(Generic[M]):
         express: bool = False,
         priority: zenoh.Priority | None = None,
         rejected: tuple[type[ValueError], ...] = (),
-        direct_callbacks: bool = False,
     ) -> None:
         self._session = session
-        self._indirect = not direct_callbacks
         self.rejected = tuple(rejected)
         self._encode = encode
         self._decode = decode
@@ -308,7 +305,7 @@ class ZenohBus(Generic[M]):
         those this bus's own session publishes (a vehicle need not decode its own broadcasts)."""
         self._check_open()
         sub = ZenohSubscription(self, key_expr, self._decode)
-        handler = zenoh.handlers.Callback(sub._on_sample, sub._on_drop, indirect=self._indirect)
+        handler = zenoh.handlers.Callback(sub._on_sample, sub._on_drop)
         origin = zenoh.Locality.REMOTE if remote_only else zenoh.Locality.ANY
         try:
             sub._subscriber = self._session.declare_subscriber(key_expr, handler, allowed_origin=origin)

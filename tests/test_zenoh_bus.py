@@ -89,8 +89,8 @@ class Net:
         self.sessions.append(session)
         return session
 
-    def bus(self, session: zenoh.Session, decoder=decode, direct_callbacks: bool = False) -> ZenohBus:
-        bus = ZenohBus(session, encode, decoder, direct_callbacks=direct_callbacks)
+    def bus(self, session: zenoh.Session, decoder=decode) -> ZenohBus:
+        bus = ZenohBus(session, encode, decoder)
         self.buses.append(bus)
         return bus
 
@@ -156,22 +156,6 @@ def test_router_relays_between_two_clients(net):
     assert at_a.wait_for_count(1, WAIT_S) and at_b.wait_for_count(1, WAIT_S)
     assert at_a.drain() == [Note("b", 1)]
     assert at_b.drain() == [Note("a", 2)]
-
-
-def test_direct_callbacks_deliver_in_order_and_close_cleanly(net):
-    """Decoding on zenoh's receiving thread: the same messages, in order, and close() returns."""
-    port = free_port()
-    net.session("--mode", "router", "--listen", f"tcp/127.0.0.1:{port}")
-    a = net.bus(net.session("--mode", "client", "--connect", f"tcp/127.0.0.1:{port}"), direct_callbacks=True)
-    b = net.bus(net.session("--mode", "client", "--connect", f"tcp/127.0.0.1:{port}"), direct_callbacks=True)
-    sub = b.subscribe("test/**")
-    assert a.wait_for_subscribers("test/a", WAIT_S)
-    for note in notes("a", range(100)):
-        a.publish("test/a", note)
-    assert sub.wait_for_count(100, WAIT_S)
-    assert sub.drain() == notes("a", range(100))
-    b.close()
-    assert sub.closed
 
 
 def test_remote_only_subscription_hears_other_sessions_not_its_own(net):
