@@ -98,9 +98,10 @@ def test_other_generated_shapes_run_safely(spec):
 
 
 def test_compose_and_access_control_give_every_vehicle_of_the_two_uav_fleet_its_service_and_role():
-    """docker-compose for scenarios/u2s12.toml: the router, the physics, a service for each of the 14 vehicles
-    running the launcher's own argv with its own secret, the GCS, the bridge; the router's ACL has a role for each
-    vehicle at its sysid, and the header names the commands that write this fleet's secrets and ACL."""
+    """docker-compose for scenarios/u2s12.toml: the router, the recorder (with the physics), a service for each of
+    the 14 vehicles running the launcher's own argv with its own secret, the GCS, the bridge; the router's ACL has
+    a role for each vehicle at its sysid, and the header names the commands that write this fleet's secrets and
+    ACL."""
     from fleet import compose
     from fleet.access_control import fleet_roles
     from fleet.credentials import client_file_name
@@ -110,7 +111,7 @@ def test_compose_and_access_control_give_every_vehicle_of_the_two_uav_fleet_its_
     doc = compose.compose_document(compose.SCENARIO_IN_CONTAINER, s, options, s.time.duration_s,
                                    scenario_on_host="scenarios/u2s12.toml")
     names = [v.name for v in s.vehicles]
-    assert list(doc["services"]) == [compose.ROUTER_SERVICE, "physics", *names, "gcs", "bridge"]
+    assert list(doc["services"]) == [compose.ROUTER_SERVICE, compose.RECORDER_SERVICE, *names, "gcs", "bridge"]
     for v in s.vehicles:
         service = doc["services"][v.name]
         assert service["command"][:6] == ["python", "-m", "vehicles", compose.SCENARIO_IN_CONTAINER, "--vehicle", v.name]
