@@ -11,8 +11,10 @@ One Zenoh user per role, named after the process that plays it:
     gcs-cli      sysid 253  (`gcs arm|disarm|hold|resume|obstacle`) puts every vehicle's command and
                             mission and its heartbeat; reads command acks, mission replies and
                             heartbeats (what it heard and refused hints at a wrong key)
-    gcs-status   sysid 252  (`gcs status`) puts its heartbeat; reads heartbeats, position broadcasts
-                            and radio status
+    gcs-status   sysid 252  (`gcs status`) puts its heartbeat; reads every stream that carries a
+                            vehicle's sequence numbers (their gaps are its loss count): actuator
+                            commands, broadcasts, telemetry, heartbeats, acks, mission and parameter
+                            replies, fence reports, radio status
     gcs-view     sysid 249  (`gcs view`) puts nothing; reads states, telemetry, position broadcasts, the
                             leader and the fences
     bridge       sysid 251  (`gcs bridge`) puts every vehicle's command, mission and param and its heartbeat;
@@ -65,6 +67,7 @@ from comms.wire import (BRIDGE_SYSID, GCS_CLI_SYSID, GCS_STATUS_SYSID, GCS_SYSID
 from scenario.errors import FleetError
 from scenario.schema import Scenario
 from gcs.bridge import subscriptions as bridge_subscriptions
+from gcs.status import status_subscriptions
 from gcs.view import view_subscriptions
 
 PHYSICS = "physics"
@@ -123,8 +126,7 @@ def fleet_roles(scenario: Scenario, fleet_id: str) -> list[Role]:
              every(keys.STATE, keys.MISSION_REPLY)),
         Role(GCS_CLI, GCS_CLI_SYSID, (*each(keys.COMMAND), *each(keys.MISSION), *own(GCS_CLI_SYSID, keys.HEARTBEAT)),
              every(keys.COMMAND_ACK, keys.MISSION_REPLY, keys.HEARTBEAT)),
-        Role(GCS_STATUS, GCS_STATUS_SYSID, own(GCS_STATUS_SYSID, keys.HEARTBEAT),
-             every(keys.HEARTBEAT, keys.POSITION, keys.RADIO)),
+        Role(GCS_STATUS, GCS_STATUS_SYSID, own(GCS_STATUS_SYSID, keys.HEARTBEAT), tuple(status_subscriptions(fleet_id))),
         Role(GCS_VIEW, GCS_VIEW_SYSID, (), tuple(view_subscriptions(fleet_id))),
         Role(BRIDGE, BRIDGE_SYSID, (*each(keys.COMMAND), *each(keys.MISSION), *each(keys.PARAM),
                                     *own(BRIDGE_SYSID, keys.HEARTBEAT)), tuple(bridge_subscriptions(fleet_id))),

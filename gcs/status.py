@@ -45,6 +45,13 @@ from gcs.silence import EXIT_UNREACHABLE, silence_hint
 SEQUENCED_STREAMS = (keys.ACTUATOR, keys.POSITION, keys.TELEMETRY, keys.HEARTBEAT, keys.COMMAND_ACK,
                      keys.MISSION_REPLY, keys.PARAM_REPLY, keys.FENCE, keys.RADIO)
 STATES = {3: "standby", 4: "active", 5: "failsafe"}
+
+
+def status_subscriptions(fleet_id: str) -> list[str]:
+    """The key expressions ``gcs status`` subscribes with: every stream that carries a vehicle's sequence
+    numbers (its loss is counted from their gaps: a stream it may not read would show as loss), heartbeats,
+    position broadcasts and radio reports among them."""
+    return [keys.every_vehicle(fleet_id, s) for s in SEQUENCED_STREAMS]
 TYPES = {mavlink2.MAV_TYPE_QUADROTOR: "quadrotor", mavlink2.MAV_TYPE_SURFACE_BOAT: "boat"}
 
 
@@ -155,7 +162,7 @@ def run(args: argparse.Namespace) -> int:
         # a second verifier: each has its own replay state, and these frames reach the first one too
         sequence_wire = FleetWire(GCS_STATUS_SYSID, kinds, signing_key(args))
         sequenced = ZenohBus(proc.session, bytes, lambda raw, key: frame_header(sequence_wire.verify(raw, key)))
-        headers = [sequenced.subscribe(keys.every_vehicle(args.fleet_id, s)) for s in SEQUENCED_STREAMS]
+        headers = [sequenced.subscribe(k) for k in status_subscriptions(args.fleet_id)]
         started = next_draw = time.monotonic()
         live = not args.once
         try:

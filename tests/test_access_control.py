@@ -36,7 +36,8 @@ from comms.network import NetworkOpenError, open_session, zenoh_config
 from comms.validation import RejectedMessage
 from comms.wire import GCS_SYSID, FleetWire, HeartbeatMsg, RadioStatusMsg
 from comms.zenoh_bus import ZenohBus
-from fleet.access_control import GCS, GCS_CLI, GCS_STATUS, GCS_VIEW, PHYSICS, RECORDER, fleet_roles
+from fleet.access_control import (GCS, GCS_CLI, GCS_STATUS, GCS_VIEW, PHYSICS, RECORDER, VEHICLE_PUTS,
+                                  fleet_roles)
 from gcs.view import view_subscriptions
 from fleet.build import RunOptions, leader_trajectory
 from fleet.credentials import PRIVATE_MODE, SECRETS_IN_CONTAINER, AccessControlFiles, render_router, write_access_control
@@ -319,6 +320,18 @@ def test_a_publisher_learns_of_its_subscribers(network: Network, scenario: Scena
             assert sub.drain() == [b"hold"]
 
 
+def test_gcs_status_hears_every_stream_that_carries_a_vehicles_sequence_numbers(guarded: Network,
+                                                                                 scenario: Scenario) -> None:
+    """Under access control gcs-status receives what usv2 puts on each of its own streams (actuator commands,
+    telemetry, parameter replies...), not its heartbeats only: their sequence gaps are its loss count."""
+    victim = sysid(scenario, VICTIM)
+    status, sender = guarded.session(GCS_STATUS), guarded.session(VICTIM)
+    for stream in VEHICLE_PUTS:  # each subscribed as gcs status does: a rule must include the very expression
+        heard = Heard(status, keys.every_vehicle(FLEET, stream))
+        key = keys.vehicle_key(FLEET, victim, stream)
+        assert put_until_heard(sender, key, f"{stream} frame".encode(), heard), stream
+
+
 def test_gcs_status_reads_the_fleet_with_its_own_credentials(guarded: Network, scenario: Scenario) -> None:
     """`gcs status --once` as gcs-status (its --config file) hears usv2's heartbeat; exit 0."""
     network = guarded
@@ -434,6 +447,10 @@ def test_rules_cover_what_every_node_declares(scenario: Scenario) -> None:
                          for v in scenario.vehicles], leader_trajectory(scenario), 0.0, FLEET)
     assert all(included(roles[RECORDER].subscribes, k) for k in recorder.subscriptions())
     assert all(included(roles[GCS_VIEW].subscribes, k) for k in view_subscriptions(FLEET))
+    # every stream a vehicle puts carries its one sequence counter: gcs status counts loss from the gaps, so it
+    # must read them all (one it may not read would show as that vehicle's loss)
+    for stream in VEHICLE_PUTS:
+        assert included(roles[GCS_STATUS].subscribes, keys.every_vehicle(FLEET, stream)), stream
     streams = {value for name, value in vars(keys).items()
                if name.isupper() and isinstance(value, str) and value != keys.ALL}
     for stream in streams:  # a new stream needs its rules
