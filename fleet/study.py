@@ -68,9 +68,8 @@ class Member:
 
 @dataclasses.dataclass(frozen=True, slots=True)
 class StudyJob:
-    """What every member's runs share."""
+    """What every member's runs share (a task writes nothing: :func:`keep_metrics` does, on the launcher)."""
 
-    out_dir: Path
     duration_s: float | None
     gains: str
     tolerance_m: float
@@ -301,7 +300,7 @@ def cmd_study(args: argparse.Namespace) -> int:
             print(f"study: left out {s['member']}: {s['reason']}", file=sys.stderr)
         if not members:
             raise FleetError("no member of the family can be generated (each is said above)")
-    job = StudyJob(out, args.duration, args.gains, args.quantization_tolerance_m)
+    job = StudyJob(args.duration, args.gains, args.quantization_tolerance_m)
     where = f"on the cluster at {args.cluster}" if args.cluster else f"{min(args.jobs, len(members))} members at a time"
     print(f"study: {len(members)} members, {len(members) * len(VARIANTS)} runs ({where})", file=sys.stderr)
     work, failed = functools.partial(study_member, job), functools.partial(failed_member, job)

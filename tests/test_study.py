@@ -70,7 +70,7 @@ def test_scenario_files_are_members_once_per_run_seed_and_the_seed_draws_their_j
     members = file_members([ROOT / "scenarios" / "variants" / "case2-jitter.toml"], 2, 1)
     assert [(m.name, m.run_seed) for m in members] == [("case2-jitter-seed1", 1), ("case2-jitter-seed2", 2)]
     assert members[0].axes["size"] == "1x4" and members[0].axes["leader"] == "line_sine"
-    job = StudyJob(tmp_path, 0.5, "default", 0.1)
+    job = StudyJob(0.5, "default", 0.1)
     records = [keep_metrics(tmp_path, study_member(job, m)) for m in members]
     assert all(r["error"] is None and "metrics" not in r for r in records)
     rms = [r["runs"]["proposed"]["formation_error_rms_mean_m"] for r in records]
@@ -93,7 +93,7 @@ def test_a_member_the_generator_cannot_make_is_left_out_with_its_reason_and_the_
 
 
 def test_a_member_whose_runs_cannot_be_made_keeps_its_row_with_the_error_and_no_claims(tmp_path):
-    record = study_member(StudyJob(tmp_path, 0.5, "default", 0.1),
+    record = study_member(StudyJob(0.5, "default", 0.1),
                           Member("gone", tmp_path / "gone.toml", 0, {"size": "1x4"}))
     assert record["name"] == "gone" and "ScenarioError" in record["error"]
     assert record["claims"] == {c: None for c, _ in CLAIMS} and record["runs"] == {}
