@@ -17,6 +17,7 @@ import json
 import signal
 import subprocess
 import time
+from collections import defaultdict
 from dataclasses import dataclass
 
 from fleet.child_logs import ChildLogs
@@ -35,6 +36,36 @@ class Child:
     stdout: str = ""
     stderr: str = ""
     killed_by_launcher: bool = False
+
+
+class RestartSchedule:
+    """A child killed by a signal is started again ``backoff_s`` after the launcher saw it end, up to ``limit``
+    times each (as compose's ``restart: on-failure``); ``counts`` is how often each was, for the metrics."""
+
+    def __init__(self, limit: int, backoff_s: float) -> None:
+        self.limit = limit
+        self.backoff_s = backoff_s
+        self.counts: dict[str, int] = defaultdict(int)
+        self._due: dict[str, float] = {}
+
+    def killed(self, name: str, now_s: float) -> None:
+        """``name`` was seen killed at ``now_s``: due again ``backoff_s`` later if it has a restart left (said
+        again while it is due, nothing changes)."""
+        if name not in self._due and self.counts[name] < self.limit:
+            self.counts[name] += 1
+            self._due[name] = now_s + self.backoff_s
+
+    def due(self, name: str, now_s: float) -> bool:
+        """Whether ``name`` is to be started now; True once per restart."""
+        if name in self._due and now_s >= self._due[name]:
+            del self._due[name]
+            return True
+        return False
+
+    @property
+    def pending(self) -> bool:
+        """A restart is scheduled and has not happened yet."""
+        return bool(self._due)
 
 
 def closing_report(output: str) -> dict | None:

@@ -17,7 +17,6 @@ import signal
 import sys
 import threading
 import time
-from collections import defaultdict
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -32,7 +31,7 @@ from comms.wire import RECORDER_SYSID, FleetWire
 from comms.zenoh_bus import ZenohBus
 from fleet.build import RunOptions
 from fleet.child_logs import ChildLogs
-from fleet.children import Child, child_status, closing_report, finish
+from fleet.children import Child, RestartSchedule, child_status, closing_report, finish
 from fleet.fleet_signing import FleetKey, fleet_key
 from fleet.hosts import host_share, launcher_router_config
 from fleet.output import write_json_atomic
@@ -91,8 +90,7 @@ def _run(scenario_path: Path, options: RunOptions, processes: Sequence[str], dur
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
     last_tick = int(round(duration_s / period_s))
     problems: list[str] = []
-    restarts: dict[str, int] = defaultdict(int)
-    restart_due: dict[str, float] = {}
+    restarts = RestartSchedule(restart_killed, RESTART_BACKOFF_S)
     final_state_wall_s: float | None = None
     finished_telemetry: set[int] = set()
     started = time.monotonic()
@@ -116,16 +114,13 @@ def _run(scenario_path: Path, options: RunOptions, processes: Sequence[str], dur
                         finished_telemetry.add(message.sysid)
             now = time.monotonic()
             for c in children:
-                if c.process.poll() is not None and c.process.returncode < 0 and c.name not in restart_due \
-                        and restarts[c.name] < restart_killed:
-                    restarts[c.name] += 1
-                    restart_due[c.name] = now + RESTART_BACKOFF_S
-                if c.name in restart_due and now >= restart_due[c.name]:
-                    del restart_due[c.name]
+                if c.process.poll() is not None and c.process.returncode < 0:
+                    restarts.killed(c.name, now)
+                if restarts.due(c.name, now):
                     c.process = logs.start(c.name, c.argv, child_env)
             if final_state_wall_s is not None and (local <= finished_telemetry or now > final_state_wall_s + GRACE_S):
                 break
-            if all(c.process.poll() is not None for c in children) and not restart_due:
+            if all(c.process.poll() is not None for c in children) and not restarts.pending:
                 problems.append("every process of this host ended before the run did")
                 break
             if now - started > timeout_s:
@@ -150,7 +145,7 @@ def _run(scenario_path: Path, options: RunOptions, processes: Sequence[str], dur
         if (report := closing_report(c.stdout)) is not None:
             reports[c.name] = report
     report = {"fleet_id": options.fleet_id, "processes": statuses, "processes_elsewhere":
-              [p.name for p in share.elsewhere], "reports": reports, "process_restarts": dict(restarts),
+              [p.name for p in share.elsewhere], "reports": reports, "process_restarts": dict(restarts.counts),
               "last_tick_seen": final_state_wall_s is not None, "wall_time_s": time.monotonic() - started,
               "problems": problems, "interrupted": stop.is_set()}
     if out_dir is not None:

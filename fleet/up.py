@@ -23,7 +23,6 @@ import socket
 import sys
 import threading
 import time
-from collections import defaultdict
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -37,7 +36,7 @@ from comms.wire import GCS_SYSID, RECORDER_SYSID, FleetWire
 from comms.zenoh_bus import ZenohBus
 from fleet.build import RunOptions
 from fleet.child_logs import ChildLogs
-from fleet.children import Child, child_status, closing_report, finish
+from fleet.children import Child, RestartSchedule, child_status, closing_report, finish
 from fleet.collator import TickCollator
 from fleet.credentials import AccessControlFiles, run_folder_access_control, shared_access_control
 from fleet.frame_log import REFUSED_FILE_NAME, FrameLog
@@ -163,8 +162,7 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
         outages = OutageLog()
         sysids = {**{v.name: v.sysid for v in scenario.vehicles}, "gcs": GCS_SYSID}
         silences = SilenceLog({s: n for n, s in sysids.items()}, scenario.failsafe.physics_timeout_s)
-        restarts: dict[str, int] = defaultdict(int)
-        restart_due: dict[str, float] = {}
+        restarts = RestartSchedule(restart_killed, RESTART_BACKOFF_S)
         problems: list[str] = []
         told: set[str] = set()  # viewers whose early end was said
 
@@ -200,11 +198,8 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
                         newest_state_s = (collator.newest_state_tick * scenario.time.control_period_s
                                           if collator.newest_state_tick >= 0 else None)
                         outages.ended(c.name, c.process, sysids[c.name], now, started, newest_state_s)
-                        if restarts[c.name] < restart_killed:
-                            restarts[c.name] += 1
-                            restart_due[c.name] = now + RESTART_BACKOFF_S
-                    if c.name in restart_due and now >= restart_due[c.name]:
-                        del restart_due[c.name]
+                        restarts.killed(c.name, now)
+                    if restarts.due(c.name, now):
                         c.process = logs.start(c.name, c.argv, child_env)
                 collator.silent = outages.down()
                 _tell_if_viewer_ended(viewers, logs, told)
@@ -262,7 +257,7 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
                    realtime_clock=physics_counters.get("realtime"),
                    launcher_wall_time_s=wall_s, physics_transport=physics_counters.get("transport"),
                    tlog_frames=tlog.frames if tlog is not None else None,
-                   vehicles=vehicle_reports, process_outages=outages.records(), process_restarts=dict(restarts),
+                   vehicles=vehicle_reports, process_outages=outages.records(), process_restarts=dict(restarts.counts),
                    processes_elsewhere=[p.name for p in share.elsewhere],
                    silences=silences.records(),
                    frames_by_source=frames.links(metrics["sim_time_s"]), frames_refused=frames.refused_report(),

@@ -111,3 +111,23 @@ def test_a_restarted_childs_report_is_its_own(tmp_path):
 ])
 def test_closing_report_is_the_last_whole_json_object_line(output, report):
     assert closing_report(output) == report
+
+
+def test_a_killed_child_is_due_again_after_the_backoff_up_to_the_limit_and_counted():
+    """Limit 2, backoff 1 s: killed at 10 s, due from 11 s, once; killed again, due again; a third kill is
+    not; a kill said twice while due schedules one restart."""
+    from fleet.children import RestartSchedule
+
+    schedule = RestartSchedule(2, 1.0)
+    schedule.killed("usv2", 10.0)
+    schedule.killed("usv2", 10.5)  # the same death seen again: still one restart
+    assert schedule.pending and not schedule.due("usv2", 10.9)
+    assert schedule.due("usv2", 11.0) and not schedule.due("usv2", 11.1) and not schedule.pending
+    schedule.killed("usv2", 20.0)
+    assert schedule.due("usv2", 21.5)
+    schedule.killed("usv2", 30.0)
+    assert not schedule.pending and not schedule.due("usv2", 40.0)
+    assert dict(schedule.counts) == {"usv2": 2}
+    never = RestartSchedule(0, 1.0)
+    never.killed("gcs", 5.0)
+    assert not never.pending and dict(never.counts) == {"gcs": 0}  # killed, counted as never restarted
