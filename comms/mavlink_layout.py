@@ -55,10 +55,10 @@ def message_id(frame: bytes | bytearray | memoryview) -> int:
     return frame[MSGID_OFFSET] | frame[MSGID_OFFSET + 1] << 8 | frame[MSGID_OFFSET + 2] << 16
 
 
-def checked_frames(payload: bytes) -> list[bytes]:
-    """The frames of a payload whose frames a decode has already checked, split by their announced lengths
-    (nothing is checked again)."""
-    if announced_length(payload) == len(payload):
+def frames_by_length(payload: bytes) -> list[bytes]:
+    """The frames of a payload holding one or several, split by their announced lengths; nothing is checked
+    (IndexError if it ends inside a header): a payload a decode has checked, or for the caller to check."""
+    if len(payload) > FLAGS_OFFSET and announced_length(payload) == len(payload):
         return [payload]
     frames, offset = [], 0
     while offset < len(payload):

@@ -87,7 +87,7 @@ from comms.messages import (
     VehicleCommand,
 )
 from comms.validation import ACTUATOR_CHANNELS, MessageBounds, RejectedMessage, check
-from comms.mavlink_layout import SIGNATURE_LEN, announced_length
+from comms.mavlink_layout import SIGNATURE_LEN, announced_length, frames_by_length
 from comms.signing import REASONS, Expected, Signer, Verifier
 
 if TYPE_CHECKING:
@@ -469,15 +469,10 @@ def split_frames(payload: bytes) -> list[bytes]:
     """The MAVLink 2 frames of a payload that holds one or several, each checked; CodecError if any is not."""
     if not isinstance(payload, (bytes, bytearray, memoryview)):
         raise CodecError(f"a payload is bytes, not {type(payload).__name__}")
-    payload = bytes(payload)
-    frames = []
-    offset = 0
-    while offset < len(payload):
-        if len(payload) < offset + 3:
-            raise CodecError("fence payload ends inside a frame header")
-        length = announced_length(payload, offset)
-        frame = payload[offset:offset + length]
+    try:
+        frames = frames_by_length(bytes(payload))
+    except IndexError:
+        raise CodecError("fence payload ends inside a frame header") from None
+    for frame in frames:
         frame_header(frame)  # checks the magic byte, the length and the CRC
-        frames.append(frame)
-        offset += length
     return frames

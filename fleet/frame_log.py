@@ -33,7 +33,7 @@ from typing import Any
 
 from comms.loss import SequenceTracker
 from comms.mavlink_codec import CodecError
-from comms.mavlink_layout import COMPID_OFFSET, SEQUENCE_OFFSET, SYSID_OFFSET, checked_frames
+from comms.mavlink_layout import COMPID_OFFSET, SEQUENCE_OFFSET, SYSID_OFFSET, frames_by_length
 from comms.signing import REASONS as SIGNING_REASONS
 from comms.signing import SignatureRejected
 from comms.validation import RejectedMessage
@@ -107,7 +107,7 @@ class FrameLog:
     def accepted(self, payload: bytes) -> None:
         """A payload that passed ``FleetWire.decode``: its frames into the tlog, counted per source (read off
         their headers: the decode checked every frame, none is parsed twice)."""
-        for frame in checked_frames(payload):
+        for frame in frames_by_length(payload):
             source = (frame[SYSID_OFFSET], frame[COMPID_OFFSET])
             self.sequences.add(*source, frame[SEQUENCE_OFFSET])
             self.bytes[source] += len(frame)
