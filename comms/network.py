@@ -124,17 +124,13 @@ def zenoh_config(args: argparse.Namespace) -> zenoh.Config:
     if multicast is not None:
         _insert(config, "scouting/multicast/enabled", bool(multicast), "--multicast-scouting")
 
-    if (session_mode(config) == "client" and not _get(config, "connect/endpoints")
+    effective_mode = _get(config, "mode") or DEFAULT_MODE
+    if (effective_mode == "client" and not _get(config, "connect/endpoints")
             and not _get(config, "scouting/multicast/enabled")):
         raise NetworkConfigError(
             "--mode client: needs a router to connect to; give --connect ENDPOINT "
             "(or --multicast-scouting where the network carries multicast)")
     return config
-
-
-def session_mode(config: zenoh.Config) -> str:
-    """The mode a session of ``config`` runs in (peer, client or router)."""
-    return _get(config, "mode") or DEFAULT_MODE
 
 
 def open_session(config: zenoh.Config) -> zenoh.Session:
