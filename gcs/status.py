@@ -45,6 +45,7 @@ from gcs.silence import EXIT_UNREACHABLE, silence_hint
 SEQUENCED_STREAMS = (keys.ACTUATOR, keys.POSITION, keys.TELEMETRY, keys.HEARTBEAT, keys.COMMAND_ACK,
                      keys.MISSION_REPLY, keys.PARAM_REPLY, keys.FENCE, keys.RADIO)
 STATES = {3: "standby", 4: "active", 5: "failsafe"}
+TYPES = {mavlink2.MAV_TYPE_QUADROTOR: "quadrotor", mavlink2.MAV_TYPE_SURFACE_BOAT: "boat"}
 
 
 def status_subscriptions(fleet_id: str) -> list[str]:
@@ -52,7 +53,6 @@ def status_subscriptions(fleet_id: str) -> list[str]:
     numbers (its loss is counted from their gaps: a stream it may not read would show as loss), heartbeats,
     position broadcasts and radio reports among them."""
     return [keys.every_vehicle(fleet_id, s) for s in SEQUENCED_STREAMS]
-TYPES = {mavlink2.MAV_TYPE_QUADROTOR: "quadrotor", mavlink2.MAV_TYPE_SURFACE_BOAT: "boat"}
 
 
 @dataclass
