@@ -6,11 +6,11 @@
 
 The services are those of docker-compose.yml (fleet/compose.py, from the same process list), each in
 the profile of the host it runs on: ``hub`` holds the hub router, the recorder (the launcher and the
-physics, writing the run folder), the GCS and every process no ``--spoke`` names; each spoke holds its own router and its processes. The hub router
-publishes its port on ``FLEET_HUB_ADDRESS``, the address the spokes reach it at; a spoke's router
-connects to it there (``fleet-hub``, mapped to that address by ``extra_hosts``) with the peer-router
-password from its compose secret, and is published on no host port: its clients are the containers
-of its own profile. Each process connects to its own host's router. Every router takes the host
+physics, writing the run folder), the GCS and every process no ``--spoke`` names; each spoke holds
+its own router and its processes. The hub router publishes its port on ``FLEET_HUB_ADDRESS``, the
+address the spokes reach it at; a spoke's router connects to it there (``fleet-hub``, mapped to that
+address by ``extra_hosts``) with the peer-router password from its compose secret, and is published
+on no host port: its clients are the containers of its own profile. Each process connects to its own host's router. Every router takes the host
 link's lease and retry (``--host-link``); the hub takes the Zenoh id the spokes' access control knows
 it by (``--hub-of``).
 """
