@@ -31,6 +31,7 @@ pytestmark = pytest.mark.slow
 
 MAGIC_V2 = 0xFD
 ODOMETRY = mavlink2.MAVLINK_MSG_ID_ODOMETRY
+TELEMETRY = mavlink2.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY  # a vehicle's controller telemetry: what ends its outage
 SIGNED = 0x01
 STAMP_BYTES = 8
 KIND_OF = {v.sysid: v.kind for v in load_scenario(ROOT / CASE1).vehicles}
@@ -66,6 +67,7 @@ class TlogFollower:
         self.last_frame_s: dict[int, float] = {}
         self.heartbeats: list[tuple[float, int, int, int]] = []
         self.physics_sim_s = 0.0  # the newest state's sim time (ODOMETRY time_usec, the first payload field)
+        self.telemetry_sim_s: dict[int, float] = {}  # each vehicle's newest telemetry stamp (time_usec, first too)
 
     def poll(self) -> int:
         """Read what was added; return how many bytes have been read in all."""
@@ -84,9 +86,13 @@ class TlogFollower:
             sysid = data[frame + 5]
             self.last_frame_s[sysid] = stamp_s
             msgid = int.from_bytes(data[frame + 7:frame + 10], "little")
-            if msgid == ODOMETRY and sysid == PHYSICS_SYSID:
+            if msgid in (ODOMETRY, TELEMETRY):
                 usec = data[frame + 10:frame + 10 + data[frame + 1]][:8].ljust(8, b"\0")
-                self.physics_sim_s = max(self.physics_sim_s, int.from_bytes(usec, "little") / 1e6)
+                sim_s = int.from_bytes(usec, "little") / 1e6
+                if msgid == ODOMETRY and sysid == PHYSICS_SYSID:
+                    self.physics_sim_s = max(self.physics_sim_s, sim_s)
+                elif msgid == TELEMETRY:
+                    self.telemetry_sim_s[sysid] = max(self.telemetry_sim_s.get(sysid, sim_s), sim_s)
             if msgid == 0:  # HEARTBEAT, its payload zero-trimmed
                 payload = data[frame + 10:frame + 10 + data[frame + 1]].ljust(9, b"\0")
                 self.heartbeats.append((stamp_s, sysid, int.from_bytes(payload[:4], "little"), payload[7]))
@@ -473,9 +479,11 @@ def test_fleet_up_restarts_a_killed_usv_once_with_restart_killed_1_and_not_twice
                  "the launcher to start usv2 again")
         second = children_of(launcher.pid)["usv2"]
         follow.poll()
-        killed_s = follow.last_frame_s[usv2]
-        wait_for(lambda: running(launcher) and follow.poll() and follow.last_frame_s[usv2] > killed_s + 1.0, 60,
-                 "the restarted usv2's first frame")
+        # no older than any state the killed one saw or telemetry it sent: the launcher's floor
+        restarted_sim_s = max(follow.physics_sim_s, follow.telemetry_sim_s.get(usv2, 0.0))
+        # the launcher ends the outage at the replacement's first telemetry stamped later (a HEARTBEAT is not enough)
+        wait_for(lambda: running(launcher) and follow.poll() and follow.telemetry_sim_s[usv2] > restarted_sim_s, 60,
+                 "the restarted usv2's first telemetry")
         os.kill(second, signal.SIGKILL)
         wait_for(lambda: not Path(f"/proc/{second}").exists(), 30, "the launcher to reap the second usv2")
         follow.poll()
