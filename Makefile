@@ -16,8 +16,10 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(VENV)/bin/fleet up scenarios/case1.toml --out runs/demo-case1
 
+# One worker per core (pytest-xdist), each test handed out as a worker frees up: most of the suite is
+# fleets of processes and real-time runs that leave a core idle for much of their wall time.
 test: $(STAMP)
-	$(PY) -m pytest
+	$(PY) -m pytest --numprocesses auto --dist worksteal
 
 # Every benchmark, each writing runs/bench/NAME.json; then every table and runs/bench/scaling.png
 # (docs/performance.md).

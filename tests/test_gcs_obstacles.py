@@ -12,6 +12,7 @@ from helpers import gcs, run_key_file, start_fleet
 from fleet.up import free_port
 
 pytestmark = pytest.mark.slow
+RUN_S = 26.0  # sim (and wall) time: USV4's closest pass by the buoy is at about 19 s (in memory, added at 5 s)
 
 
 def test_buoy_added_during_the_mission_makes_the_nearest_vessel_deviate(tmp_path):
@@ -21,7 +22,7 @@ def test_buoy_added_during_the_mission_makes_the_nearest_vessel_deviate(tmp_path
     fleet_id = f"buoy{os.getpid()}"
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     out = tmp_path / "run"
-    launcher = start_fleet(out, fleet_id, endpoint, "--duration", "40", "--realtime", "--speed", "1")
+    launcher = start_fleet(out, fleet_id, endpoint, "--duration", repr(RUN_S), "--realtime", "--speed", "1")
     buoy = (7.99, -7.85)  # 1 m outside the point USV4 passes at t = 18 s when there is no buoy
     key = run_key_file(out)
     added = gcs("obstacle", "add", endpoint=endpoint, fleet_id=fleet_id, extra=[str(buoy[0]), str(buoy[1])],
