@@ -5,7 +5,7 @@ checks every receiver applies (:meth:`comms.wire.FleetWire.decode`: a key the
 fleet writes, the signing policy, a readable frame of the stream's message
 from the sender the key names, plausible values), in two halves as a
 receiver's bus does: :meth:`FrameLog.verifier` is the Zenoh callback's part
-(the key and the signing policy, as cheap as before), :meth:`FrameLog.take`
+(the key and the signing policy, as cheap as before), :meth:`FrameLog.take_all`
 the launcher loop's (the decode), so the router's receive threads do no more
 work than they did. Both outcomes are kept:
 
@@ -27,7 +27,7 @@ import json
 import threading
 import time
 from collections import defaultdict
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -63,7 +63,7 @@ class FrameLog:
     """``wire``'s checks on every payload the launcher hears: accepted frames into the tlog and counted per
     source; refused payloads counted and recorded apart.
 
-    :meth:`take` and :meth:`accepted` are called from one thread (the launcher's loop); :meth:`refused`
+    :meth:`take` and :meth:`take_all` are called from one thread (the launcher's loop); :meth:`refused`
     from any (the Zenoh callbacks too), under a lock.
     """
 
@@ -96,23 +96,33 @@ class FrameLog:
     def take(self, key: str, payload: bytes) -> Any:
         """The message of a payload :meth:`verifier` passed (``FleetWire.decode_verified``), its frames
         recorded; None, the payload recorded as refused, when the decode refuses it."""
-        try:
-            message = self.wire.decode_verified(payload, key)
-        except CodecError as exc:
-            self.refused(key, payload, refusal_reason(exc), str(exc))
-            return None
-        self.accepted(payload)
-        return message
+        return self.take_all([(key, payload)])[0]
 
-    def accepted(self, payload: bytes) -> None:
-        """A payload that passed ``FleetWire.decode``: its frames into the tlog, counted per source (read off
-        their headers: the decode checked every frame, none is parsed twice)."""
+    def take_all(self, payloads: Sequence[tuple[str, bytes]]) -> list[Any]:
+        """:meth:`take` of each ``(key, payload)``, oldest first; their accepted frames go into the tlog in
+        one write."""
+        accepted: list[bytes] = []
+        messages = []
+        for key, payload in payloads:
+            try:
+                messages.append(self.wire.decode_verified(payload, key))
+            except CodecError as exc:
+                self.refused(key, payload, refusal_reason(exc), str(exc))
+                messages.append(None)
+                continue
+            self._count(payload, accepted)
+        if self.tlog is not None:
+            self.tlog.write_many(accepted)
+        return messages
+
+    def _count(self, payload: bytes, accepted: list[bytes]) -> None:
+        """A payload that passed ``FleetWire.decode``: its frames counted per source (read off their headers:
+        the decode checked every frame, none is parsed twice) and added to ``accepted``."""
         for frame in frames_by_length(payload):
             source = (frame[SYSID_OFFSET], frame[COMPID_OFFSET])
             self.sequences.add(*source, frame[SEQUENCE_OFFSET])
             self.bytes[source] += len(frame)
-            if self.tlog is not None:
-                self.tlog.write(frame)
+            accepted.append(frame)
 
     def refused(self, key: str, payload: bytes, reason: str, detail: str) -> None:
         """A payload ``FleetWire.decode`` refused on ``key``: counted under ``reason``, recorded while that

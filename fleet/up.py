@@ -57,6 +57,7 @@ from gcs.tlog import TlogWriter
 
 PHYSICS = "physics"
 GRACE_S = 3.0
+CHILD_CHECK_S = 0.05  # how often the launcher looks for ended children (the loop wakes several times a tick)
 RESTART_BACKOFF_S = 1.0  # a killed child is started again this long after the launcher saw it end (past outages.SETTLE_S)
 REALTIME_TELEMETRY_WAIT_TICKS = 50
 log = logging.getLogger(__name__)
@@ -169,8 +170,8 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
         def take(drained: list[tuple[str, bytes, float]]) -> None:
             """Through the launcher's checks into the tlog, and what the recorder, the outage and silence logs
             and the fence history need, to them."""
-            for key, payload, arrived_s in drained:
-                message = frames.take(key, payload)  # None: refused, recorded apart
+            messages = frames.take_all([(key, payload) for key, payload, _ in drained])  # None: refused
+            for (key, _, arrived_s), message in zip(drained, messages):
                 stream = key.rsplit("/", 1)[-1]
                 if message is None or stream not in (keys.STATE, keys.TELEMETRY, keys.FENCE, keys.LEADER):
                     continue
@@ -186,6 +187,7 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
                 else:
                     collator.add([message])
 
+        next_check_s = started
         try:
             while collator.next_tick <= last_tick and not stop.is_set():
                 raw.wait(lambda pending: len(pending) > 0, 0.2)
@@ -193,21 +195,23 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
                 for tick, msgs in collator.ready():
                     recorder.sample(tick * scenario.time.control_period_s, msgs)
                 now = time.monotonic()
-                for c in restartable:
-                    if c.process.poll() is not None and c.process.returncode < 0 and not outages.recorded(c.process):
-                        newest_state_s = (collator.newest_state_tick * scenario.time.control_period_s
-                                          if collator.newest_state_tick >= 0 else None)
-                        outages.ended(c.name, c.process, sysids[c.name], now, started, newest_state_s)
-                        restarts.killed(c.name, now)
-                    if restarts.due(c.name, now):
-                        c.process = logs.start(c.name, c.argv, child_env)
-                collator.silent = outages.down()
-                _tell_if_viewer_ended(viewers, logs, told)
-                if grace_deadline is None and any(c.process.poll() is not None and not outages.recorded(c.process)
-                                                  for c in children):
-                    grace_deadline = now + GRACE_S  # a child has ended: what is in flight may still arrive
-                    if physics.process.returncode not in (None, 0):
-                        grace_deadline += scenario.failsafe.physics_timeout_s  # time for the vehicles to notice
+                if now >= next_check_s:  # the children, at most every CHILD_CHECK_S: not once per wake-up
+                    next_check_s = now + CHILD_CHECK_S
+                    for c in restartable:
+                        if c.process.poll() is not None and c.process.returncode < 0 and not outages.recorded(c.process):
+                            newest_state_s = (collator.newest_state_tick * scenario.time.control_period_s
+                                              if collator.newest_state_tick >= 0 else None)
+                            outages.ended(c.name, c.process, sysids[c.name], now, started, newest_state_s)
+                            restarts.killed(c.name, now)
+                        if restarts.due(c.name, now):
+                            c.process = logs.start(c.name, c.argv, child_env)
+                    _tell_if_viewer_ended(viewers, logs, told)
+                    if grace_deadline is None and any(c.process.poll() is not None and not outages.recorded(c.process)
+                                                      for c in children):
+                        grace_deadline = now + GRACE_S  # a child has ended: what is in flight may still arrive
+                        if physics.process.returncode not in (None, 0):
+                            grace_deadline += scenario.failsafe.physics_timeout_s  # time for the vehicles to notice
+                collator.silent = outages.down()  # a rejoin is heard in take()
                 if grace_deadline is not None and physics_done(physics) and collator.telemetry_wait_ticks is not None:
                     collator.finished = True  # real time: nothing newer will come to wait for
                 if now - started > timeout_s:
@@ -228,8 +232,7 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
         logs.collect(children + helpers)
         signal.signal(signal.SIGINT, previous[signal.SIGINT])
         signal.signal(signal.SIGTERM, previous[signal.SIGTERM])
-        for key, payload, _ in raw.drain():
-            frames.take(key, payload)
+        frames.take_all([(key, payload) for key, payload, _ in raw.drain()])
         frames.close()
         if tlog is not None:
             tlog.close()

@@ -4,10 +4,11 @@ Each record is the wall-clock time in microseconds since the Unix epoch as a
 big-endian uint64, followed by the raw frame; pymavlink's ``mavutil`` and
 ``mavlogdump.py`` read it.
 
-Each record goes to the OS in one ``write`` as it is written (flushed, not
-fsynced), so a recorder killed with SIGKILL leaves every record it had written,
-each one whole (tests/test_faults.py); what the kill loses is what had not
-reached ``write`` yet. A power failure may lose what the OS had not yet put on disk.
+The records of one :meth:`TlogWriter.write_many` (what the launcher read in
+one wake-up) go to the OS in one ``write`` (flushed, not fsynced), so a
+recorder killed with SIGKILL leaves every record it had written, each one
+whole (tests/test_faults.py); what the kill loses is what had not reached
+``write`` yet. A power failure may lose what the OS had not yet put on disk.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from __future__ import annotations
 import struct
 import threading
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 _STAMP = struct.Struct(">Q")
@@ -28,11 +30,17 @@ class TlogWriter:
         self.frames = 0
 
     def write(self, frame: bytes, wall_time_s: float | None = None) -> None:
-        stamp = int((time.time() if wall_time_s is None else wall_time_s) * 1e6)
+        self.write_many([frame], wall_time_s)
+
+    def write_many(self, frames: Sequence[bytes], wall_time_s: float | None = None) -> None:
+        """``frames``, each a record stamped ``wall_time_s`` (default: now), in one write."""
+        if not frames:
+            return
+        stamp = _STAMP.pack(int((time.time() if wall_time_s is None else wall_time_s) * 1e6))
         with self._lock:
-            self._file.write(_STAMP.pack(stamp) + frame)
+            self._file.write(stamp + stamp.join(frames))
             self._file.flush()
-            self.frames += 1
+            self.frames += len(frames)
 
     def close(self) -> None:
         with self._lock:

@@ -117,3 +117,23 @@ def test_the_launcher_takes_no_frame_from_a_key_naming_its_sender_otherwise(tmp_
     assert log.refused_report()["by_reason"]["non_canonical_key"] == 1
     assert wire.rejections() == {"unsigned": 0, "bad_signature": 0, "replay": 0, "stale": 0}
     assert wire.accepted_unsigned() == 1
+
+
+def test_a_batch_goes_into_the_tlog_in_order_each_frame_its_own_record_refused_ones_left_out(tmp_path):
+    """take_all, as the launcher's loop calls it with what one wake-up drained: the accepted frames in their
+    order, each a whole stamped record that pymavlink reads back; the refused one in between left out."""
+    tlog = TlogWriter(tmp_path / "fleet.tlog")
+    log = FrameLog(FleetWire(RECORDER_SYSID, KINDS, KEY), tlog, tmp_path / REFUSED_FILE_NAME)
+    vehicle = FleetWire(2, KINDS, KEY)
+    batch = [(actuator_key(), vehicle.encode(ActuatorCommand(2, 0.01 * i, (float(i), 0.0)))) for i in range(3)]
+    batch.insert(1, (actuator_key(), b"\xfd\x01garbage"))
+    messages = log.take_all(batch)
+    log.close()
+    tlog.close()
+    assert [m is None for m in messages] == [False, True, False, False]
+    assert tlog.frames == 3
+    read = mavutil.mavlink_connection(str(tmp_path / "fleet.tlog"), dialect="common")
+    frames = []
+    while (msg := read.recv_match(type="HIL_ACTUATOR_CONTROLS")) is not None:
+        frames.append(msg.controls[0])
+    assert frames == [0.0, 1.0, 2.0]
