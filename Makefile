@@ -26,6 +26,7 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/bench_inmemory.py
 	$(PY) benchmarks/bench_distributed.py
+	$(PY) benchmarks/bench_cpu_split.py
 	$(PY) benchmarks/bench_realtime.py
 	$(PY) benchmarks/bench_links.py
 	$(PY) benchmarks/bench_framing.py

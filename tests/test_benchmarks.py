@@ -28,7 +28,7 @@ import naive_fleet  # noqa: E402
 
 from scenario.schema import load_scenario  # noqa: E402
 
-NAMES = ("inmemory", "distributed", "realtime", "links", "signing", "scenario_load")
+NAMES = ("inmemory", "distributed", "cpu_split", "realtime", "links", "signing", "scenario_load")
 SCRIPT = {name: BENCHMARKS / f"bench_{name}.py" for name in NAMES}
 TIMEOUT_S = 280.0  # a hung benchmark, not a slow one: under pytest's own 300 s; the slowest alone took 72 s at load 47
 FIGURE_KEYS = {"unit", "median", "min", "max", "samples"}
