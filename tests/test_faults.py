@@ -336,6 +336,11 @@ def test_a_killed_gcs_leaves_the_uav_holding_and_a_new_gcs_takes_over(tmp_path):
 LONG_RUN_S = 600.0  # longer than any test waits: each ends its run with Ctrl-C once it has seen what it asks
 OUTAGE_SIM_S = 20.0  # how long usv2's controller stays dead, in sim time
 SETTLED_SIM_S = 38.0  # after the new usv2's first frame, when the fleet is compared with the undisturbed run
+MEASURED_OUTAGE_SIM_S = 25.0  # the outage SETTLED_SIM_S was measured after (OUTAGE_SIM_S and a quick start-up)
+# a replacement slow to start (a loaded machine) makes the outage longer in sim time: usv2 falls about
+# 1.3 m further behind each second and closes its gap at about 1.2 m/s (seen: 30.4 s out, 41 m behind at the
+# rejoin, within 1 m of the undisturbed run 33 s later); so this much more settling per second beyond 25 s
+SETTLING_PER_OUTAGE_S = 1.5
 UNAFFECTED = ("uav", "usv1", "usv3")  # neither usv2 nor usv4, whose only neighbour it is
 
 
@@ -349,8 +354,8 @@ def test_a_usv_killed_for_20_s_and_restarted_rejoins_without_dragging_the_fleet(
     run folder has the outage, from last heard to heard again, in metrics.json.
 
     Every wait is on sim time read from the tlog, and the run is ended by Ctrl-C once SETTLED_SIM_S have
-    passed after the rejoin, so a loaded machine (a slipping real-time clock, a slow replacement start-up)
-    only takes longer. Bounds against the undisturbed in-memory run (measured with a 25 s outage: usv2 33 m
+    passed after the rejoin (more after a longer outage: SETTLING_PER_OUTAGE_S), so a loaded machine (a
+    slipping real-time clock, a slow replacement start-up) only takes longer. Bounds against the undisturbed in-memory run (measured with a 25 s outage: usv2 33 m
     off before the rejoin; uav/usv1/usv3 within 1.9 m of undisturbed over 0-40 s; all within 0.46 m over the
     last 10 s; closest USVs 6.0 m; closest to a buoy 3.78 m)."""
     scenario = load_scenario(ROOT / CASE1)
@@ -369,10 +374,12 @@ def test_a_usv_killed_for_20_s_and_restarted_rejoins_without_dragging_the_fleet(
         wait_for(lambda: running(launcher) and follow.poll() and follow.last_frame_s[usv2] > gone_s + 1.0, START_UP_S,
                  "the new usv2's first frame")
         back_s, back_sim_s = follow.last_frame_s[usv2], follow.physics_sim_s
+        outage_sim_s = back_sim_s - killed_sim_s
+        settle_sim_s = SETTLED_SIM_S + SETTLING_PER_OUTAGE_S * max(0.0, outage_sim_s - MEASURED_OUTAGE_SIM_S)
         wait_for(lambda: all(follow.first_heartbeat(v.sysid, back_s, Mode.FORMATION, ACTIVE)
                              for v in scenario.vehicles), 30, "every vehicle back in formation")
-        wait_for(lambda: running(launcher) and follow.poll() and follow.physics_sim_s > back_sim_s + SETTLED_SIM_S,
-                 3 * SETTLED_SIM_S + 30, f"{SETTLED_SIM_S} s of sim time after the rejoin")
+        wait_for(lambda: running(launcher) and follow.poll() and follow.physics_sim_s > back_sim_s + settle_sim_s,
+                 3 * settle_sim_s + 30, f"{settle_sim_s:.1f} s of sim time after the rejoin")
         interrupt(launcher)
     finally:
         report = stop(replacement)
