@@ -65,7 +65,8 @@ class TlogFollower:
         self.path = path
         self.offset = 0
         self.last_frame_s: dict[int, float] = {}
-        self.heartbeats: list[tuple[float, int, int, int]] = []
+        self.heartbeats: list[tuple[float, int, int, int, float]] = []  # ..., and physics_sim_s when it came
+        self.last_frame_sim_s: dict[int, float] = {}  # physics_sim_s when each sender's last frame came
         self.physics_sim_s = 0.0  # the newest state's sim time (ODOMETRY time_usec, the first payload field)
         self.telemetry_sim_s: dict[int, float] = {}  # each vehicle's newest telemetry stamp (time_usec, first too)
 
@@ -85,6 +86,7 @@ class TlogFollower:
             stamp_s = int.from_bytes(data[at:frame], "big") / 1e6
             sysid = data[frame + 5]
             self.last_frame_s[sysid] = stamp_s
+            self.last_frame_sim_s[sysid] = self.physics_sim_s
             msgid = int.from_bytes(data[frame + 7:frame + 10], "little")
             if msgid in (ODOMETRY, TELEMETRY):
                 usec = data[frame + 10:frame + 10 + data[frame + 1]][:8].ljust(8, b"\0")
@@ -95,17 +97,27 @@ class TlogFollower:
                     self.telemetry_sim_s[sysid] = max(self.telemetry_sim_s.get(sysid, sim_s), sim_s)
             if msgid == 0:  # HEARTBEAT, its payload zero-trimmed
                 payload = data[frame + 10:frame + 10 + data[frame + 1]].ljust(9, b"\0")
-                self.heartbeats.append((stamp_s, sysid, int.from_bytes(payload[:4], "little"), payload[7]))
+                self.heartbeats.append((stamp_s, sysid, int.from_bytes(payload[:4], "little"), payload[7],
+                                        self.physics_sim_s))
             at = frame + size
         self.offset += at
         return self.offset
 
     def first_heartbeat(self, sysid: int, after_s: float, mode: Mode, status: int) -> float | None:
         """The stamp of ``sysid``'s first HEARTBEAT after ``after_s`` with that mode and state, if any yet."""
+        found = self._first_heartbeat(sysid, after_s, mode, status)
+        return None if found is None else found[0]
+
+    def first_heartbeat_sim_s(self, sysid: int, after_s: float, mode: Mode, status: int) -> float | None:
+        """The newest state's sim time when that HEARTBEAT (:meth:`first_heartbeat`) came, if any yet."""
+        found = self._first_heartbeat(sysid, after_s, mode, status)
+        return None if found is None else found[4]
+
+    def _first_heartbeat(self, sysid: int, after_s: float, mode: Mode, status: int):
         self.poll()
         number = custom_mode(KIND_OF[sysid], mode)
-        return next((t for t, s, m, st in self.heartbeats if s == sysid and t > after_s and m == number
-                     and st == status), None)
+        return next((h for h in self.heartbeats if h[1] == sysid and h[0] > after_s and h[2] == number
+                     and h[3] == status), None)
 
 
 def wait_for(condition, timeout_s: float, what: str, every_s: float = 0.1) -> None:
@@ -297,7 +309,7 @@ def test_a_killed_gcs_leaves_the_uav_holding_and_a_new_gcs_takes_over(tmp_path):
     GCS's first, in metrics.json."""
     scenario = load_scenario(ROOT / CASE1)
     uav = next(v.sysid for v in scenario.vehicles if v.kind == "uav")
-    wall_timeout_s = scenario.failsafe.leader_timeout_s  # speed 1
+    timeout_sim_s = scenario.failsafe.leader_timeout_s  # the UAV's leader timeout counts sim time
     launcher = launch(tmp_path, "--duration", repr(LONG_RUN_S), "--realtime", "--speed", "1")
     follow = TlogFollower(tmp_path / "fleet.tlog")
     replacement = None
@@ -309,8 +321,9 @@ def test_a_killed_gcs_leaves_the_uav_holding_and_a_new_gcs_takes_over(tmp_path):
         os.kill(gcs_pid, signal.SIGKILL)
         wait_for(lambda: follow.first_heartbeat(uav, follow.last_frame_s[GCS_SYSID], Mode.HOLD, CRITICAL), 30,
                  "the UAV to hold")
-        gcs_last_frame_s = follow.last_frame_s[GCS_SYSID]
+        gcs_last_frame_s, gcs_last_sim_s = follow.last_frame_s[GCS_SYSID], follow.last_frame_sim_s[GCS_SYSID]
         held_s = follow.first_heartbeat(uav, gcs_last_frame_s, Mode.HOLD, CRITICAL)
+        held_sim_s = follow.first_heartbeat_sim_s(uav, gcs_last_frame_s, Mode.HOLD, CRITICAL)
         replacement = start_replacement(argv, tmp_path)
         wait_for(lambda: running(launcher) and follow.first_heartbeat(uav, held_s, Mode.FORMATION, ACTIVE)
                  and follow.last_frame_s[GCS_SYSID] > held_s, 60, "the UAV to rejoin the new GCS's leader")
@@ -321,8 +334,9 @@ def test_a_killed_gcs_leaves_the_uav_holding_and_a_new_gcs_takes_over(tmp_path):
     finally:
         stop(replacement)
         kill_if_running(launcher)
+    # in sim time (a loaded machine's real-time clock slips: in wall time the hold came 3.84 s after, once),
     # + one heartbeat period and slack; tlog stamps: see the physics test
-    assert wall_timeout_s - STAMP_LAG_S < held_s - gcs_last_frame_s < wall_timeout_s + 1.5, stderr
+    assert timeout_sim_s - STAMP_LAG_S < held_sim_s - gcs_last_sim_s < timeout_sim_s + 1.5, stderr
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     outages = metrics["process_outages"]
     assert [(o["process"], o["ended_by"]) for o in outages] == [("gcs", "was killed by SIGKILL")]
