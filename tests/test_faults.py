@@ -132,8 +132,15 @@ def children_of(pid: int) -> dict[str, int]:
     """The launcher's children by fleet name (physics, gcs, or the vehicle's name), from /proc."""
     out = {}
     for task in Path(f"/proc/{pid}/task").iterdir():
-        for child in (task / "children").read_text().split():
-            argv = Path(f"/proc/{child}/cmdline").read_bytes().split(b"\0")
+        try:
+            children = (task / "children").read_text().split()
+        except OSError:
+            continue  # a thread that ended meanwhile
+        for child in children:
+            try:
+                argv = Path(f"/proc/{child}/cmdline").read_bytes().split(b"\0")
+            except OSError:
+                continue  # ended and reaped meanwhile
             if b"-m" not in argv:
                 continue  # ended, not yet reaped
             module = argv[argv.index(b"-m") + 1].decode()
