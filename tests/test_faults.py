@@ -376,9 +376,10 @@ def test_a_usv_killed_for_20_s_and_restarted_rejoins_without_dragging_the_fleet(
 
     Every wait is on sim time read from the tlog, and the run is ended by Ctrl-C once SETTLED_SIM_S have
     passed after the rejoin (more after a longer outage: SETTLING_PER_OUTAGE_S), so a loaded machine (a
-    slipping real-time clock, a slow replacement start-up) only takes longer. Bounds against the undisturbed in-memory run (measured with a 25 s outage: usv2 33 m
-    off before the rejoin; uav/usv1/usv3 within 1.9 m of undisturbed over 0-40 s; all within 0.46 m over the
-    last 10 s; closest USVs 6.0 m; closest to a buoy 3.78 m)."""
+    slipping real-time clock, a slow replacement start-up) only takes longer. Bounds against the undisturbed
+    in-memory run (measured with a 25 s outage: usv2 33 m off before the rejoin; uav/usv1/usv3 within 1.9 m
+    of undisturbed over 0-40 s; all within 0.46 m over the last 10 s; closest USVs 6.0 m; closest to a buoy
+    3.78 m)."""
     scenario = load_scenario(ROOT / CASE1)
     usv2 = scenario.vehicle("usv2").sysid
     launcher = launch(tmp_path, "--duration", repr(LONG_RUN_S), "--realtime", "--speed", "1")
