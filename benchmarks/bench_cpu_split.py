@@ -31,29 +31,21 @@ from harness import BenchResult, add_common_arguments, figure, load_now  # noqa:
 from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
 
 from comms.wire import PHYSICS_SYSID  # noqa: E402
+from gcs import tlog  # noqa: E402
 from scenario.schema import load_scenario  # noqa: E402
 
 CASE1 = ROOT / "scenarios" / "case1.toml"
 ODOMETRY = mavlink2.MAVLINK_MSG_ID_ODOMETRY
-STAMP_BYTES = 8
-SIGNED = 0x01
 CLOCK_TICKS_S = os.sysconf("SC_CLK_TCK")
 START_UP_S = 240.0  # wall time for the fleet's processes to start on a loaded machine
 
 
-def newest_state_sim_s(tlog: Path) -> float:
-    """The newest physics state's sim time in ``tlog`` (ODOMETRY time_usec, its first payload field)."""
-    data = tlog.read_bytes() if tlog.exists() else b""
-    at, newest = 0, 0.0
-    while at + STAMP_BYTES + 10 <= len(data):
-        frame = at + STAMP_BYTES
-        size = 10 + data[frame + 1] + 2 + (13 if data[frame + 2] & SIGNED else 0)
-        if frame + size > len(data):
-            break
-        if data[frame + 5] == PHYSICS_SYSID and int.from_bytes(data[frame + 7:frame + 10], "little") == ODOMETRY:
-            usec = data[frame + 10:frame + 10 + data[frame + 1]][:8].ljust(8, b"\0")
-            newest = max(newest, int.from_bytes(usec, "little") / 1e6)
-        at = frame + size
+def newest_state_sim_s(path: Path) -> float:
+    """The newest physics state's sim time in the tlog at ``path`` (ODOMETRY time_usec, its first payload field)."""
+    newest = 0.0
+    for _, _, frame in tlog.records(path.read_bytes() if path.exists() else b""):
+        if frame[5] == PHYSICS_SYSID and int.from_bytes(frame[7:10], "little") == ODOMETRY:
+            newest = max(newest, int.from_bytes(frame[10:10 + frame[1]][:8].ljust(8, b"\0"), "little") / 1e6)
     return newest
 
 

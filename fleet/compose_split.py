@@ -10,9 +10,9 @@ physics, writing the run folder), the GCS and every process no ``--spoke`` names
 its own router and its processes. The hub router publishes its port on ``FLEET_HUB_ADDRESS``, the
 address the spokes reach it at; a spoke's router connects to it there (``fleet-hub``, mapped to that
 address by ``extra_hosts``) with the peer-router password from its compose secret, and is published
-on no host port: its clients are the containers of its own profile. Each process connects to its own host's router. Every router takes the host
-link's lease and retry (``--host-link``); the hub takes the Zenoh id the spokes' access control knows
-it by (``--hub-of``).
+on no host port: its clients are the containers of its own profile. Each process connects to its own
+host's router. Every router takes the host link's lease and retry (``--host-link``); the hub takes the
+Zenoh id the spokes' access control knows it by (``--hub-of``).
 """
 
 from __future__ import annotations

@@ -16,7 +16,7 @@ from __future__ import annotations
 import struct
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 _STAMP = struct.Struct(">Q")
@@ -28,9 +28,6 @@ class TlogWriter:
         self._file = path.open("wb")
         self._lock = threading.Lock()
         self.frames = 0
-
-    def write(self, frame: bytes, wall_time_s: float | None = None) -> None:
-        self.write_many([frame], wall_time_s)
 
     def write_many(self, frames: Sequence[bytes], wall_time_s: float | None = None) -> None:
         """``frames``, each a record stamped ``wall_time_s`` (default: now), in one write."""
@@ -45,3 +42,21 @@ class TlogWriter:
     def close(self) -> None:
         with self._lock:
             self._file.close()
+
+
+STAMP_BYTES = _STAMP.size
+_SIGNED = 0x01
+
+
+def records(data: bytes, offset: int = 0) -> Iterator[tuple[int, float, bytes]]:
+    """The whole records of tlog bytes from ``offset``: (offset after it, wall stamp in s, the MAVLink 2 frame),
+    up to the first that ``data`` ends inside (a tlog still being written)."""
+    while offset + STAMP_BYTES + 10 <= len(data):
+        frame = offset + STAMP_BYTES
+        size = 10 + data[frame + 1] + 2 + (13 if data[frame + 2] & _SIGNED else 0)
+        if frame + size > len(data):
+            return
+        stamp_s = _STAMP.unpack_from(data, offset)[0] / 1e6
+        offset = frame + size
+        yield offset, stamp_s, data[frame:offset]
+

@@ -22,6 +22,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 from comms.modes import Mode, custom_mode
 from comms.signing_key import ENV_KEY, ENV_KEY_FILE
 from comms.wire import GCS_SYSID, PHYSICS_SYSID
+from gcs.tlog import records as whole_tlog_records
 from fleet.build import RunOptions
 from fleet.run import run_in_memory
 from scenario.schema import load_scenario
@@ -77,29 +78,23 @@ class TlogFollower:
         with self.path.open("rb") as fh:
             fh.seek(self.offset)
             data = fh.read()
-        at = 0
-        while at + STAMP_BYTES + 10 <= len(data):
-            frame = at + STAMP_BYTES
-            size = 10 + data[frame + 1] + 2 + (13 if data[frame + 2] & SIGNED else 0)
-            if frame + size > len(data):
-                break
-            stamp_s = int.from_bytes(data[at:frame], "big") / 1e6
-            sysid = data[frame + 5]
+        at = 0  # where the whole records read so far end
+        for at, stamp_s, frame in whole_tlog_records(data):
+            sysid = frame[5]
             self.last_frame_s[sysid] = stamp_s
             self.last_frame_sim_s[sysid] = self.physics_sim_s
-            msgid = int.from_bytes(data[frame + 7:frame + 10], "little")
+            msgid = int.from_bytes(frame[7:10], "little")
+            payload = frame[10:10 + frame[1]]
             if msgid in (ODOMETRY, TELEMETRY):
-                usec = data[frame + 10:frame + 10 + data[frame + 1]][:8].ljust(8, b"\0")
-                sim_s = int.from_bytes(usec, "little") / 1e6
+                sim_s = int.from_bytes(payload[:8].ljust(8, b"\0"), "little") / 1e6
                 if msgid == ODOMETRY and sysid == PHYSICS_SYSID:
                     self.physics_sim_s = max(self.physics_sim_s, sim_s)
                 elif msgid == TELEMETRY:
                     self.telemetry_sim_s[sysid] = max(self.telemetry_sim_s.get(sysid, sim_s), sim_s)
             if msgid == 0:  # HEARTBEAT, its payload zero-trimmed
-                payload = data[frame + 10:frame + 10 + data[frame + 1]].ljust(9, b"\0")
+                payload = payload.ljust(9, b"\0")
                 self.heartbeats.append((stamp_s, sysid, int.from_bytes(payload[:4], "little"), payload[7],
                                         self.physics_sim_s))
-            at = frame + size
         self.offset += at
         return self.offset
 
