@@ -69,8 +69,6 @@ def run_in_memory(scenario: Scenario, options: RunOptions, duration_s: float | N
     ticks = int(round(duration_s / scenario.time.control_period_s)) + 1
     report_every = max(1, ticks // 100)
     physics.warm_up()
-    for node in vehicles:
-        node.warm_up()
     first_states = physics.states()
     if hood is not None:
         hood.seed([msg for _, msg in first_states], max(v.setup.usv_hand_point_distance_m for v in vehicles))

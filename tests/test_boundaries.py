@@ -12,6 +12,8 @@ top: nothing below it imports it.
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -106,3 +108,15 @@ def test_boundary_checker_recognises_every_import_form():
     # "from .. import sim" inside vehicles.sub resolves to vehicles.sim (not the sim package), so it is not a hit.
     assert hits == [(1, "sim.usv"), (2, "sim"), (2, "sim.physics"), (5, "sim.uav")]
     assert (3, "vehicles.sim") in imported_modules(source, ["vehicles", "sub"])
+
+
+def test_a_vehicle_process_loads_no_compiler_and_no_scipy():
+    """The vehicle program (``python -m vehicles``) imports neither numba nor scipy, directly or through
+    another module: a vehicle's arithmetic is small enough for plain floats, and numba's start-up (its
+    import, its target's registries, which import scipy.linalg) cost each vehicle process about 0.5 s
+    of CPU and 60 MiB before it computed anything. Checked in a fresh interpreter."""
+    probe = ("import sys, vehicles.process; "
+             "print(' '.join(m for m in ('numba', 'llvmlite', 'scipy') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", probe], cwd=REPO_ROOT, capture_output=True, text=True,
+                         timeout=60, check=True)
+    assert out.stdout.split() == []

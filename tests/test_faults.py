@@ -37,7 +37,7 @@ SIGNED = 0x01
 STAMP_BYTES = 8
 KIND_OF = {v.sysid: v.kind for v in load_scenario(ROOT / CASE1).vehicles}
 STAMP_LAG_S = 0.5  # how much later than its sender the launcher may stamp a frame in the tlog (a loaded machine)
-# Wall time for seven processes to start (each imports numba, zenoh and pymavlink and loads its compiled
+# Wall time for seven processes to start (each imports zenoh and pymavlink, the physics numba and its compiled
 # kernels) or one to start again: 5-10 s on a quiet machine; the bound only ends a test that would hang.
 START_UP_S = 240.0
 

@@ -40,9 +40,9 @@ def test_the_features_gradient_matches_finite_differences():
     features = RbfFeatures(3, (1.0, 2.0), 0.8)
     x = np.array([0.2, -0.7])
     step = 1e-6
-    analytic = -2.0 * (x - features.centres) / 0.8 ** 2 * features(tuple(x))[:, None]
+    analytic = -2.0 * (x - features.centres) / 0.8 ** 2 * np.array(features(tuple(x)))[:, None]
     for axis in (0, 1):
         dx = np.zeros(2)
         dx[axis] = step
-        numeric = (features(tuple(x + dx)) - features(tuple(x - dx))) / (2 * step)
+        numeric = (np.array(features(tuple(x + dx))) - np.array(features(tuple(x - dx)))) / (2 * step)
         np.testing.assert_allclose(numeric, analytic[:, axis], rtol=1e-6, atol=1e-9)

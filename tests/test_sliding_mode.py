@@ -37,7 +37,7 @@ def test_one_step_is_the_hand_computed_step_of_eqs_46_to_50():
     hand: tau, the new integral, mu and weights, and the disturbance estimate (with the weights before
     the step). Tolerance 1e-12: the same arithmetic in another order."""
     ctl = AdaptiveQuantizedSlidingMode(GAINS, FEATURES)
-    ctl.state[:] = [0.1, 1.2, 0.0]  # integral of e, mu, (estimate: output only)
+    ctl.integral_error, ctl.mu_hat = 0.1, 1.2
     w0 = [0.3, -0.2, 0.5, 0.1]
     ctl.weights[:] = w0
     v, vc, vc_dot, G, dt = 0.9, 0.5, 0.2, 0.04, 0.01
@@ -84,8 +84,8 @@ def test_the_control_always_opposes_the_sliding_variable():
     rng = np.random.default_rng(7)
     for _ in range(200):
         ctl = AdaptiveQuantizedSlidingMode(GAINS, FEATURES)
-        ctl.weights[:] = rng.normal(0.0, 2.0, 4)
-        ctl.state[0] = rng.normal(0.0, 0.5)
+        ctl.weights[:] = rng.normal(0.0, 2.0, 4).tolist()
+        ctl.integral_error = float(rng.normal(0.0, 0.5))
         v, vc, vc_dot = rng.normal(0.0, 2.0, 3)
         tau = ctl.step(v, vc, vc_dot, 0.04, 0.01)
         s = GAINS.c_per_s * ctl.integral_error + (v - vc)

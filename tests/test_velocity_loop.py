@@ -51,7 +51,7 @@ def test_while_saturated_the_integrals_hold_and_a_reset_starts_the_axes_afresh()
     assert [ax.integral_error for ax in loop.axes] == held and held[0] != 0.0
     loop.reset()
     for ax in loop.axes:
-        assert ax.integral_error == 0.0 and ax.mu_hat == GAINS.mu_initial and not ax.weights.any()
+        assert ax.integral_error == 0.0 and ax.mu_hat == GAINS.mu_initial and not any(ax.weights)
 
 
 def test_an_unknown_controller_is_refused_naming_the_known_ones():

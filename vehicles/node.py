@@ -76,13 +76,6 @@ class VehicleNode:
         self.telemetry_key = keys.vehicle_key(fleet_id, sysid, keys.TELEMETRY)
         self.ack_key = keys.vehicle_key(fleet_id, sysid, keys.COMMAND_ACK)
 
-    def warm_up(self) -> None:
-        """Load the compiled kernels (from numba's cache) on scratch copies, before the first state."""
-        for axis in self.velocity_loop.axes:
-            warm = getattr(axis, "warm_up", None)
-            if warm is not None:
-                warm()
-
     def subscriptions(self, fleet_id: str) -> list[str]:
         """Key expressions this vehicle listens to."""
         return [

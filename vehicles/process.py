@@ -89,7 +89,6 @@ def run(args: argparse.Namespace) -> int:
         fence_upload_ticks([o.appear_at_s for o in scenario.obstacles], period),
     )
     links = node_links(scenario, args.seed, me.sysid, args.signing)
-    node.warm_up()
     misses = 0
     seen_first_state = False
     timing = ControlTiming(period, args.speed if args.realtime else None)

@@ -2,6 +2,9 @@
 
 Centres lie on a regular grid, ``centres_per_input`` per input over
 [-span_k, span_k] (project choice: the paper gives no centres or widths).
+Plain Python floats: a grid is a handful of centres (9 by default), where a
+loop over floats beats array calls, and the vehicle processes need no
+compiler (see docs/design.md, Speed).
 """
 
 from __future__ import annotations
@@ -10,31 +13,29 @@ import itertools
 import math
 
 import numpy as np
-from numba import njit
 
 
 class RbfFeatures:
     def __init__(self, centres_per_input: int, input_span: tuple[float, ...], width: float) -> None:
         axes = [_grid(centres_per_input, span) for span in input_span]
-        self.centres = np.array(list(itertools.product(*axes)), dtype=np.float64)
+        self.centre_pairs: tuple[tuple[float, float], ...] = tuple(itertools.product(*axes))
         self.inv_width_sq = 1.0 / (width * width)
 
+    @property
+    def centres(self) -> np.ndarray:
+        """The centres as an (n, 2) array (for inspection; the features use :attr:`centre_pairs`)."""
+        return np.array(self.centre_pairs, dtype=np.float64)
+
     def __len__(self) -> int:
-        return len(self.centres)
+        return len(self.centre_pairs)
 
-    def __call__(self, x: tuple[float, float]) -> np.ndarray:
-        out = np.empty(len(self.centres))
-        gaussian_features(x[0], x[1], self.centres, self.inv_width_sq, out)
-        return out
-
-
-@njit(cache=True)
-def gaussian_features(x0: float, x1: float, centres: np.ndarray, inv_width_sq: float, out: np.ndarray) -> None:
-    """Write h_j(X) for X = (x0, x1) into ``out``."""
-    for j in range(centres.shape[0]):
-        d0 = x0 - centres[j, 0]
-        d1 = x1 - centres[j, 1]
-        out[j] = math.exp(-(d0 * d0 + d1 * d1) * inv_width_sq)
+    def __call__(self, x: tuple[float, float]) -> list[float]:
+        """h_j(X) for X = ``x``, in the order of the centres."""
+        x0, x1 = x
+        inv_width_sq = self.inv_width_sq
+        exp = math.exp
+        return [exp(-((x0 - c0) * (x0 - c0) + (x1 - c1) * (x1 - c1)) * inv_width_sq)
+                for c0, c1 in self.centre_pairs]
 
 
 def _grid(n: int, span: float) -> list[float]:

@@ -11,10 +11,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-import numpy as np
-from numba import njit
-
-from vehicles.rbf import RbfFeatures, gaussian_features
+from vehicles.rbf import RbfFeatures
 
 
 @dataclass(frozen=True, slots=True)
@@ -32,57 +29,17 @@ class SlidingModeGains:
     nn_gamma: float
     nn_leakage: float
 
-    def packed(self) -> np.ndarray:
-        """The gains as one array, in declaration order (what the kernel unpacks)."""
-        return np.array(dataclasses.astuple(self), dtype=np.float64)
+    def as_floats(self) -> tuple[float, ...]:
+        """The gains as floats, in declaration order (what a step unpacks)."""
+        return tuple(float(v) for v in dataclasses.astuple(self))
 
 
-@njit(cache=True)
 def switching(s: float, boundary_layer: float) -> float:
     """sgn(s), or its saturated boundary-layer version when ``boundary_layer`` > 0."""
     if boundary_layer > 0.0:
         x = s / boundary_layer
         return 1.0 if x > 1.0 else (-1.0 if x < -1.0 else x)
     return 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
-
-
-# Slots of the adaptive controller's state vector.
-INTEGRAL_ERROR, MU_HAT, DISTURBANCE_ESTIMATE = 0, 1, 2
-
-
-@njit(cache=True)
-def adaptive_sliding_mode_step(state: np.ndarray, weights: np.ndarray, centres: np.ndarray, inv_width_sq: float,
-                               gains: np.ndarray, velocity: float, command: float, command_rate: float,
-                               input_gain: float, dt_s: float, integrate: bool) -> float:
-    """One step of eqs. (39), (46), (48)-(50); updates ``state`` and ``weights`` in place, returns tau.
-
-    ``integrate`` False holds the integral of the sliding surface (anti-windup
-    while the actuators are saturated: conditional integration)."""
-    (c, l_gain, eta, boundary_layer, rho, varsigma, mu_gamma, _mu_initial, mu_min, mu_max,
-     nn_gamma, nn_leakage) = gains
-    e = velocity - command
-    integral = state[INTEGRAL_ERROR] + (e * dt_s if integrate else 0.0)
-    state[INTEGRAL_ERROR] = integral
-    s = c * integral + e
-    n = centres.shape[0]
-    h = np.empty(n)
-    gaussian_features(e, velocity, centres, inv_width_sq, h)
-    rate = dt_s * nn_gamma
-    decay = 1.0 - rate * nn_leakage
-    step = rate * s
-    d_hat = 0.0
-    for j in range(n):
-        wj = weights[j]
-        d_hat += wj * h[j]
-        weights[j] = decay * wj + step * h[j]
-    state[DISTURBANCE_ESTIMATE] = d_hat
-    kappa = l_gain * s + eta * switching(s, boundary_layer) + 0.5 * input_gain * s + d_hat + c * e - command_rate
-    mu = state[MU_HAT]
-    smk = s * mu * kappa
-    tau = -(s * mu * mu * kappa * kappa) / (abs(smk) + rho) / input_gain
-    mu += dt_s * mu_gamma * (abs(s * kappa) - varsigma * mu)
-    state[MU_HAT] = min(mu_max, max(mu_min, mu))
-    return tau
 
 
 class AdaptiveQuantizedSlidingMode:
@@ -92,43 +49,52 @@ class AdaptiveQuantizedSlidingMode:
     tau = -G^-1 s mu^2 kappa^2 / (|s mu kappa| + rho), mu' = gamma1 |s kappa| -
     gamma1 varsigma mu; mu is kept in [mu_min, mu_max] by projection. The RBF
     weights follow W' = gamma3 (s h - k W) (sigma modification with leakage k).
-    The arithmetic is compiled (numba) in :func:`adaptive_sliding_mode_step`.
+    Plain Python floats (a step is about 5 us; see docs/design.md, Speed).
     """
 
     def __init__(self, gains: SlidingModeGains, features: RbfFeatures) -> None:
-        self.g = gains
-        self._packed = gains.packed()
         self.features = features
-        self.state = np.array([0.0, gains.mu_initial, 0.0])
-        self.weights = np.zeros(len(features))
+        self.set_gains(gains)
+        self.integral_error = 0.0
+        self.mu_hat = gains.mu_initial
+        self.disturbance_estimate = 0.0
+        self.weights = [0.0] * len(features)
 
     def set_gains(self, gains: SlidingModeGains) -> None:
         """New gains from the next step on; the integral, mu^ and the RBF weights are kept."""
         self.g = gains
-        self._packed = gains.packed()
-
-    @property
-    def mu_hat(self) -> float:
-        return float(self.state[MU_HAT])
-
-    @property
-    def integral_error(self) -> float:
-        return float(self.state[INTEGRAL_ERROR])
-
-    @property
-    def disturbance_estimate(self) -> float:
-        return float(self.state[DISTURBANCE_ESTIMATE])
-
-    def warm_up(self) -> None:
-        """Run the kernel once on copies of the state (loads it from numba's cache)."""
-        adaptive_sliding_mode_step(self.state.copy(), self.weights.copy(), self.features.centres,
-                                   self.features.inv_width_sq, self._packed, 0.0, 0.0, 0.0, 1.0, 0.0, True)
+        self._unpacked = gains.as_floats()
 
     def step(self, velocity: float, command: float, command_rate: float, input_gain: float, dt_s: float,
              integrate: bool = True) -> float:
-        return adaptive_sliding_mode_step(self.state, self.weights, self.features.centres,
-                                          self.features.inv_width_sq, self._packed, velocity, command,
-                                          command_rate, input_gain, dt_s, integrate)
+        """One step of eqs. (39), (46), (48)-(50): tau; the integral, mu^ and the weights move on.
+
+        ``integrate`` False holds the integral of the sliding surface (anti-windup
+        while the actuators are saturated: conditional integration)."""
+        (c, l_gain, eta, boundary_layer, rho, varsigma, mu_gamma, _mu_initial, mu_min, mu_max,
+         nn_gamma, nn_leakage) = self._unpacked
+        e = velocity - command
+        integral = self.integral_error + (e * dt_s if integrate else 0.0)
+        self.integral_error = integral
+        s = c * integral + e
+        h = self.features((e, velocity))
+        rate = dt_s * nn_gamma
+        decay = 1.0 - rate * nn_leakage
+        step = rate * s
+        weights = self.weights
+        d_hat = 0.0
+        for j, hj in enumerate(h):
+            wj = weights[j]
+            d_hat += wj * hj
+            weights[j] = decay * wj + step * hj
+        self.disturbance_estimate = d_hat
+        kappa = l_gain * s + eta * switching(s, boundary_layer) + 0.5 * input_gain * s + d_hat + c * e - command_rate
+        mu = self.mu_hat
+        smk = s * mu * kappa
+        tau = -(s * mu * mu * kappa * kappa) / (abs(smk) + rho) / input_gain
+        mu += dt_s * mu_gamma * (abs(s * kappa) - varsigma * mu)
+        self.mu_hat = min(mu_max, max(mu_min, mu))
+        return tau
 
 
 class BaselineSlidingMode:

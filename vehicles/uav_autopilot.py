@@ -31,10 +31,6 @@ class UavAutopilot(VehicleNode):
     def sent(self, time_s: float, command: tuple[float, ...]) -> None:
         self.predictor.sent(time_s, command)
 
-    def warm_up(self) -> None:
-        super().warm_up()
-        self.altitude.features((0.0, 0.0))
-
     def control(self, state: UavStateMsg, dt_s: float):
         s = self.setup
         x, y, z = state.position_m
