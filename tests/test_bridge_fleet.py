@@ -2,13 +2,15 @@
 as QGroundControl is (udpin, the bridge sending to it, unsigned: the bridge signs for it) and as a
 client of SITL's TCP port is (tcp, signing with the fleet's key). One lockstep run of Case 1; every
 wait is on a condition with a timeout, in sim time where it is about the fleet (GLOBAL_POSITION_INT's
-time_boot_ms is the sim time), and the run folder is checked once the run ends."""
+time_boot_ms is the sim time), and the run folder is checked once the fixture has ended the run with
+Ctrl-C (when usv3 is past the new buoy and usv4 back in formation)."""
 
 from __future__ import annotations
 
 import json
 import math
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -31,11 +33,12 @@ from vehicles.parameters import ParameterServer, as_float32
 
 SCENARIO = load_scenario(ROOT / CASE1)
 GEO = GeodeticFrame(SCENARIO.geodetic.origin_lat_deg, SCENARIO.geodetic.origin_lon_deg, SCENARIO.geodetic.origin_alt_m)
-DURATION_S = 50.0
+DURATION_S = 600.0  # sim time: longer than the steps; the fixture ends the run with Ctrl-C once they are done
 UAV, USV1, USV3, USV4 = 1, 2, 4, 5
 R_OLO_M = SCENARIO.avoidance.obstacle_radius_lower_m
 LEAD_S = 12.0  # the new buoy goes where usv3 should be this much sim time after the upload
 INSIDE_M = 1.5  # ... and this far inside its path, as the scenario's own buoys (scenarios/case1.toml)
+BEYOND_M = 15.0  # the run goes on until usv3's slot is this far past the buoy (the test asks 5 m of its hull)
 STARTUP_S = 120.0  # wall time for a loaded machine to start the fleet (eight processes, the physics' numba caches)
 STEP_S = 30.0  # wall time for one exchange with the fleet (a few frames; loaded-machine margin)
 HOLD_BEFORE_S, HOLD_AFTER_S = 2.0, 3.0  # sim time in LOITER before and after HOLD_GAIN changes
@@ -181,9 +184,12 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Run:
         start = len(qgc.log)
         qgc.m.mav.set_mode_send(USV4, mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom_mode("usv", Mode.FORMATION))
         facts["guided_ack"] = _ack(qgc, USV4, mavlink2.MAVLINK_MSG_ID_SET_MODE, start)
-        assert qgc.sim_time_s(USV4) < DURATION_S - 2.0, "the run ended before the steps: lengthen DURATION_S"
-        stdout, stderr = launcher.communicate(timeout=600)
-        assert launcher.returncode == 0, stderr[-2000:]
+        passed_s = max(t_upload + LEAD_S + BEYOND_M / speed, qgc.sim_time_s(USV4) + HOLD_AFTER_S)
+        qgc.pump(lambda: qgc.sim_time_s(USV3) >= passed_s, 4 * (passed_s - qgc.sim_time_s(USV3)) + STEP_S,
+                 "usv3 past the new buoy")
+        launcher.send_signal(signal.SIGINT)  # as Ctrl-C: the launcher writes the run folder of what it recorded
+        stdout, stderr = launcher.communicate(timeout=120)
+        assert launcher.returncode == 130, stderr[-2000:]
     finally:
         if launcher.poll() is None:
             launcher.kill()
