@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from fleet.build import RunOptions
+from fleet.options import RunOptions
 from fleet.run import run_in_memory
 from naive_fleet import run_naive
 from scenario.schema import Scenario

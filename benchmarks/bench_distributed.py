@@ -38,7 +38,7 @@ from growth import fit_growth  # noqa: E402
 from harness import BenchResult, add_common_arguments, figure, load_now  # noqa: E402
 from scale_scenario import write_scale_scenario  # noqa: E402
 
-from fleet.build import RunOptions  # noqa: E402
+from fleet.options import RunOptions  # noqa: E402
 from fleet.up import free_port, run_distributed  # noqa: E402
 
 CASE1 = ROOT / "scenarios" / "case1.toml"

@@ -38,7 +38,7 @@ from harness import BenchResult, add_common_arguments, figure, load_now  # noqa:
 from naive_fleet import run_naive  # noqa: E402
 from scale_scenario import write_scale_scenario  # noqa: E402
 
-from fleet.build import RunOptions  # noqa: E402
+from fleet.options import RunOptions  # noqa: E402
 from fleet.run import run_in_memory  # noqa: E402
 from scenario.schema import Scenario, load_scenario  # noqa: E402
 

@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from harness import BenchResult, add_common_arguments, figure, load_now  # noqa: E402
 
 from comms.link_plan import STREAM_CLASSES  # noqa: E402
-from fleet.build import RunOptions  # noqa: E402
+from fleet.options import RunOptions  # noqa: E402
 from fleet.run import run_in_memory  # noqa: E402
 from scenario.link_options import LinkSettings, settings_scenario  # noqa: E402
 from scenario.schema import load_scenario  # noqa: E402

@@ -22,7 +22,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from fleet.build import RunOptions  # noqa: E402
+from fleet.options import RunOptions  # noqa: E402
 from fleet.run import run_in_memory  # noqa: E402
 from scenario.generate import FleetSpec, generate  # noqa: E402
 from scenario.schema import Scenario  # noqa: E402

@@ -1,10 +1,8 @@
-"""The options of one run, and the nodes a run needs, built by their own packages."""
+"""The nodes an in-memory run needs, built by their own packages."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
-from scenario.link_options import LinkSettings
+from fleet.options import RunOptions
 from scenario.schema import Scenario
 from gcs.build import build_ground_control, leader_trajectory
 from sim.build import build_physics
@@ -13,19 +11,7 @@ from vehicles.build import build_vehicle
 from vehicles.node import VehicleNode
 from gcs.leader import GroundControl
 
-__all__ = ["RunOptions", "leader_trajectory", "physics_for", "vehicle_for", "ground_control_for"]
-
-
-@dataclass(frozen=True, slots=True)
-class RunOptions:
-    gains: str = "default"
-    controller: str = "proposed"
-    quantization: bool = True
-    seed: int = 0
-    fleet_id: str = "demo"
-    wire_fidelity: bool = True  # in memory: every message as its MAVLink frame carries it (False: the idealised run)
-    signing: bool = True  # distributed runs: MAVLink 2 signing on every link (docs/security.md)
-    links: LinkSettings = field(default_factory=LinkSettings)
+__all__ = ["leader_trajectory", "physics_for", "vehicle_for", "ground_control_for"]
 
 
 def physics_for(s: Scenario, options: RunOptions) -> Physics:

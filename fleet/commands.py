@@ -10,7 +10,7 @@ from pathlib import Path
 
 from comms import cli
 from comms.network import NetworkConfigError, validate_endpoint
-from fleet.build import RunOptions
+from fleet.options import RunOptions
 from fleet.access_control import GCS_STATUS
 from fleet.credentials import RUN_FOLDER_NAME, client_file_name
 from fleet.credentials import add_command as add_access_control_command
@@ -18,7 +18,7 @@ from scenario.errors import FleetError
 from scenario.link_options import add_link_arguments, link_settings, settings_scenario
 from fleet.output import prepare_folder, write_json_atomic, write_pictures, write_trajectory
 from fleet.progress import ProgressBar
-from fleet.run import RunResult, run_in_memory
+from fleet.outcome import RunResult
 from scenario.schema import GAIN_SET_NAMES, Scenario, load_scenario
 from fleet.scenario_command import add_scenario_command
 from fleet.stress import add_stress_command
@@ -145,6 +145,8 @@ def _load(args: argparse.Namespace) -> Scenario:
 
 
 def _run(args: argparse.Namespace, scenario: Scenario, controller: str) -> RunResult:
+    from fleet.run import run_in_memory  # the simulator and the controllers: only the commands that run in memory
+
     with ProgressBar(f"{scenario.name} {controller}") as bar:
         return run_in_memory(scenario, _options(args, controller), args.duration, progress=bar.update)
 

@@ -49,7 +49,7 @@ import zenoh
 from comms.network import (NetworkConfigError, NetworkOpenError, add_network_arguments, open_session, zenoh_config,
                            zenoh_reason)
 from fleet.access_control import PHYSICS, hub_router_id
-from fleet.build import RunOptions
+from fleet.options import RunOptions
 from fleet.credentials import DICTIONARY_FILE, SECRETS_IN_CONTAINER, client_file_name
 from scenario.errors import FleetError
 from scenario.link_options import add_link_arguments, link_settings, settings_scenario

@@ -21,7 +21,7 @@ from typing import Any
 
 from fleet import compose
 from fleet.access_control import PEER_ROUTER
-from fleet.build import RunOptions
+from fleet.options import RunOptions
 from fleet.credentials import DICTIONARY_FILE, SECRETS_IN_CONTAINER, client_file_name
 from scenario.errors import FleetError
 from scenario.schema import Scenario

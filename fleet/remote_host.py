@@ -29,7 +29,7 @@ from comms.schedule import tick_of
 from comms.validation import MessageBounds
 from comms.wire import RECORDER_SYSID, FleetWire
 from comms.zenoh_bus import ZenohBus
-from fleet.build import RunOptions
+from fleet.options import RunOptions
 from fleet.child_logs import ChildLogs
 from fleet.children import Child, RestartSchedule, child_status, closing_report, finish
 from fleet.fleet_signing import FleetKey, fleet_key

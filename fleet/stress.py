@@ -25,7 +25,7 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from fleet.build import RunOptions
+from fleet.options import RunOptions
 from fleet.cluster import cluster_sweep
 from scenario.link_options import LinkSettings, settings_scenario
 from fleet.output import prepare_folder, write_json_atomic

@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from fleet import claims
-from fleet.build import RunOptions
+from fleet.options import RunOptions
 from fleet.cluster import cluster_sweep
 from fleet.output import prepare_folder, write_json_atomic
 from fleet.pool import run_pool

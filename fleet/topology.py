@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from fleet.access_control import GCS_VIEW
-from fleet.build import RunOptions
+from fleet.options import RunOptions
 from scenario.schema import Scenario
 
 

@@ -34,7 +34,7 @@ from comms.network import zenoh_reason
 from comms.validation import MessageBounds, RejectedMessage
 from comms.wire import GCS_SYSID, RECORDER_SYSID, FleetWire
 from comms.zenoh_bus import ZenohBus
-from fleet.build import RunOptions
+from fleet.options import RunOptions
 from fleet.child_logs import ChildLogs
 from fleet.children import Child, RestartSchedule, child_status, closing_report, finish
 from fleet.collator import TickCollator
@@ -44,7 +44,7 @@ from fleet.hosts import host_share, launcher_router_config
 from fleet.silences import SilenceLog
 from scenario.errors import FleetError
 from fleet.fleet_signing import FleetKey, fleet_key, signing_metrics
-from fleet.run import RunResult, conclude, obstacle_radii, run_metrics, run_status, scenario_constants
+from fleet.outcome import RunResult, conclude, obstacle_radii, run_metrics, run_status, scenario_constants
 from scenario.link_options import settings_scenario
 from fleet.outages import OutageLog, exit_description
 from scenario.link_rates import scenario_link_plan

@@ -39,7 +39,8 @@ from comms.zenoh_bus import ZenohBus
 from fleet.access_control import (GCS, GCS_CLI, GCS_STATUS, GCS_VIEW, PHYSICS, RECORDER, VEHICLE_PUTS,
                                   fleet_roles)
 from gcs.view import view_subscriptions
-from fleet.build import RunOptions, leader_trajectory
+from fleet.options import RunOptions
+from fleet.build import leader_trajectory
 from fleet.credentials import PRIVATE_MODE, SECRETS_IN_CONTAINER, AccessControlFiles, render_router, write_access_control
 from fleet.run import run_in_memory
 from scenario.schema import Scenario, load_scenario

@@ -110,13 +110,25 @@ def test_boundary_checker_recognises_every_import_form():
     assert (3, "vehicles.sim") in imported_modules(source, ["vehicles", "sub"])
 
 
-def test_a_vehicle_process_loads_no_compiler_and_no_scipy():
-    """The vehicle program (``python -m vehicles``) imports neither numba nor scipy, directly or through
-    another module: a vehicle's arithmetic is small enough for plain floats, and numba's start-up (its
-    import, its target's registries, which import scipy.linalg) cost each vehicle process about 0.5 s
-    of CPU and 60 MiB before it computed anything. Checked in a fresh interpreter."""
-    probe = ("import sys, vehicles.process; "
+def _loaded_heavy_modules(*modules: str) -> list[str]:
+    """Which of numba, llvmlite and scipy importing ``modules`` loads, in a fresh interpreter."""
+    probe = (f"import sys, {', '.join(modules)}; "
              "print(' '.join(m for m in ('numba', 'llvmlite', 'scipy') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", probe], cwd=REPO_ROOT, capture_output=True, text=True,
                          timeout=60, check=True)
-    assert out.stdout.split() == []
+    return out.stdout.split()
+
+
+def test_a_vehicle_process_loads_no_compiler_and_no_scipy():
+    """The vehicle program (``python -m vehicles``) imports neither numba nor scipy, directly or through
+    another module: a vehicle's arithmetic is small enough for plain floats, and numba's start-up (its
+    import, its target's registries, which import scipy.linalg) cost each vehicle process about 1.1 s
+    of CPU and 120 MiB resident before it computed anything."""
+    assert _loaded_heavy_modules("vehicles.process") == []
+
+
+def test_the_fleet_command_line_and_the_launcher_load_no_simulator():
+    """``fleet`` parsing its arguments and ``fleet up`` (the launcher, which runs the physics as a child)
+    import neither numba nor scipy: only the commands that run a fleet in memory load the simulator
+    (fleet.run, imported where they run it)."""
+    assert _loaded_heavy_modules("fleet.cli", "fleet.commands", "fleet.up") == []

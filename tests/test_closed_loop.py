@@ -11,8 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fleet.build import RunOptions
-from fleet.run import RunResult, run_in_memory
+from fleet.options import RunOptions
+from fleet.outcome import RunResult
+from fleet.run import run_in_memory
 from scenario.schema import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"

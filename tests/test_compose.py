@@ -29,7 +29,7 @@ from fleet import cli as fleet_cli
 from comms.signing_key import SigningKey, write_key_file
 from fleet import compose
 from fleet.credentials import SECRETS_IN_CONTAINER
-from fleet.build import RunOptions
+from fleet.options import RunOptions
 from scenario.schema import Scenario, load_scenario
 from fleet.topology import fleet_processes
 

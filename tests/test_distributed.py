@@ -19,7 +19,7 @@ import pytest
 from pymavlink import mavutil
 
 from comms.link_plan import STREAM_CLASSES
-from fleet.build import RunOptions
+from fleet.options import RunOptions
 from scenario.link_options import LinkSettings, settings_scenario
 from fleet.run import run_in_memory
 from scenario.schema import load_scenario

@@ -23,7 +23,7 @@ from comms.modes import Mode, custom_mode
 from comms.signing_key import ENV_KEY, ENV_KEY_FILE
 from comms.wire import GCS_SYSID, PHYSICS_SYSID
 from gcs.tlog import records as whole_tlog_records
-from fleet.build import RunOptions
+from fleet.options import RunOptions
 from fleet.run import run_in_memory
 from scenario.schema import load_scenario
 from fleet.up import free_port

@@ -41,7 +41,7 @@ from comms.network import NetworkOpenError, open_session
 from comms.validation import MessageBounds, RejectedMessage
 from comms.wire import GCS_SYSID, PHYSICS_SYSID, FleetWire, HeartbeatMsg
 from comms.zenoh_bus import ZenohBus
-from fleet.build import RunOptions
+from fleet.options import RunOptions
 from fleet.run import run_in_memory
 from scenario.schema import load_scenario
 from fleet.up import run_distributed

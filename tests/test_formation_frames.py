@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from comms.messages import UsvStateMsg
-from fleet.build import RunOptions
+from fleet.options import RunOptions
 from fleet.run import run_in_memory
 from gcs.leader import CircleTrajectory
 from gcs.recorder import RecordedVehicle, Recorder

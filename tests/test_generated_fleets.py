@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fleet.build import RunOptions
+from fleet.options import RunOptions
 from fleet.run import run_in_memory
 from scenario.generate import FleetSpec, generate
 from scenario.schema import load_scenario

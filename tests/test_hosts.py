@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from fleet.access_control import PEER_ROUTER, hub_router_id
-from fleet.build import RunOptions
+from fleet.options import RunOptions
 from fleet.credentials import shared_access_control
 from fleet.hosts import HOST_LINK_LEASE_MS, HOST_LINK_RETRY, host_share, launcher_router_config
 from fleet.silences import SilenceLog

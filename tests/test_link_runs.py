@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from comms.link_plan import STREAM_CLASSES
-from fleet.build import RunOptions
+from fleet.options import RunOptions
 from scenario.link_options import LinkSettings, Outage, settings_scenario
 from comms.modes import Mode, custom_mode
 from fleet.run import run_in_memory

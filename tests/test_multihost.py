@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 
 from comms.signing_key import SigningKey, write_key_file
-from fleet.build import RunOptions
+from fleet.options import RunOptions
 from fleet.hosts import HOST_LINK_LEASE_MS, HOST_LINK_RETRY
 from fleet.run import run_in_memory
 from scenario.schema import Scenario, load_scenario

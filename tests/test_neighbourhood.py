@@ -8,7 +8,8 @@ import pytest
 from comms.bus import MemoryBus
 from comms.messages import PositionBroadcast
 from fleet import run as fleet_run
-from fleet.build import RunOptions, vehicle_for
+from fleet.options import RunOptions
+from fleet.build import vehicle_for
 from fleet.neighbourhood import Neighbourhood
 from fleet.run import run_in_memory
 from scenario.generate import FleetSpec, generate

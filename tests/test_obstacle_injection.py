@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fleet.build import RunOptions
+from fleet.options import RunOptions
 from fleet.run import run_in_memory
 from scenario.schema import load_scenario, parse_scenario
 from fleet.up import run_distributed

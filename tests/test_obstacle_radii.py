@@ -14,7 +14,7 @@ from comms import keys
 from comms.messages import ObstacleSet
 from comms.mission_protocol import FenceReceiver, FenceUploader
 from comms.wire import GCS_SYSID, FleetWire
-from fleet.build import RunOptions
+from fleet.options import RunOptions
 from fleet.run import run_in_memory
 from fleet.up import run_distributed
 from gcs.build import build_ground_control

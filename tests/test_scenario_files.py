@@ -68,7 +68,7 @@ def test_the_arc_fleet_of_its_own_runs_safely_in_its_turning_v():
     gains, a buoy's own R_olo, the leader on an arc, offsets in its heading frame): 120 s in memory break no
     safety radius, each buoy held to its own R_olo, and every vessel ends within 1 m (a quarter of R_lo) of its
     slot in the turned V."""
-    from fleet.build import RunOptions
+    from fleet.options import RunOptions
     from fleet.run import run_in_memory
 
     s = load_scenario(SCENARIOS / "arc6.toml")

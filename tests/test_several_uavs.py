@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from fleet.metrics import SafetyRadii, altitude_figures, safety_figures
-from fleet.run import scenario_constants
+from fleet.outcome import scenario_constants
 from fleet.verdict import HealthLimits, verdict
 from scenario.errors import ScenarioError
 from scenario.schema import parse_scenario

@@ -37,7 +37,7 @@ from comms.modes import MAV_CMD_DO_SET_MODE, Mode, custom_mode
 from comms.network import NetworkOpenError, open_session, zenoh_config
 from comms.signing_key import SigningKey
 from comms.wire import GCS_SYSID, PHYSICS_SYSID, FleetWire
-from fleet.build import RunOptions
+from fleet.options import RunOptions
 from fleet.run import run_in_memory
 from scenario.schema import load_scenario
 from fleet.up import free_port, run_distributed

@@ -102,8 +102,8 @@ def test_a_run_that_recorded_nothing_gets_its_metrics_and_is_incomplete():
     metrics.json: every figure computed from zero samples, the verdict incomplete, not a traceback."""
     from pathlib import Path
 
-    from fleet.build import RunOptions
-    from fleet.run import conclude, obstacle_radii, run_metrics, run_status, scenario_constants
+    from fleet.options import RunOptions
+    from fleet.outcome import conclude, obstacle_radii, run_metrics, run_status, scenario_constants
     from gcs.build import build_recorder
     from gcs.fence_history import FenceHistory
     from scenario.schema import load_scenario
