@@ -62,6 +62,9 @@ ROUTER_SERVICE = "zenoh-router"
 ROUTER_PORT = 7447
 ROUTER_ENDPOINT = f"tcp/{ROUTER_SERVICE}:{ROUTER_PORT}"
 ROUTER_LISTEN = f"tcp/0.0.0.0:{ROUTER_PORT}"
+# How often the router's main thread wakes while it waits for SIGINT or SIGTERM. The kernel may hand the signal
+# to any thread, zenoh's too; then only a main thread that wakes runs Python's handler (an untimed wait slept on).
+SIGNAL_POLL_S = 0.2
 ROUTER_CONFIG_ON_HOST = "./docker/zenoh-router-acl.json5"
 ROUTER_CONFIG_IN_CONTAINER = "/fleet/zenoh-router-acl.json5"
 SECRETS_ON_HOST = "./secrets"
@@ -298,7 +301,8 @@ def router_main(argv: list[str] | None = None) -> int:
         return 2
     try:
         print(f"zenoh-router: listening on {config.get_json('listen/endpoints')}", file=sys.stderr, flush=True)
-        stop.wait()
+        while not stop.wait(SIGNAL_POLL_S):
+            pass
     finally:
         session.close()
     print("zenoh-router: stopped", file=sys.stderr, flush=True)

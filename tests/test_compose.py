@@ -9,8 +9,10 @@ wait is on a condition with a timeout.
 from __future__ import annotations
 
 import argparse
+import ctypes
 import json
 import os
+import platform
 import shutil
 import signal
 import socket
@@ -299,6 +301,46 @@ def test_router_starts_relays_and_stops_on_signal(stop_signal: signal.Signals) -
             sub.undeclare()
             assert heard.is_set(), "no sample relayed through the router"
         router.send_signal(stop_signal)
+        assert router.wait(timeout=WAIT_S) == 0
+        assert "stopped" in router.stderr.read()
+    finally:
+        if router.poll() is None:
+            router.kill()
+            router.wait()
+
+
+_TGKILL = {"x86_64": 234, "aarch64": 131}  # the tgkill syscall's number (Linux), to signal one thread
+
+
+def _signal_thread(pid: int, tid: int, sig: signal.Signals) -> None:
+    """Send ``sig`` to thread ``tid`` of process ``pid`` only (tgkill), as the kernel may pick that thread
+    for a signal sent to the process."""
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.syscall(_TGKILL[platform.machine()], pid, tid, int(sig)) != 0:
+        raise OSError(ctypes.get_errno(), f"tgkill({pid}, {tid}, {sig.name})")
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux") or platform.machine() not in _TGKILL,
+                    reason="tgkill by syscall number: Linux on x86_64 or aarch64")
+def test_the_router_stops_when_a_signal_lands_on_one_of_zenohs_threads() -> None:
+    """SIGTERM taken by a thread other than the main one (docker stop's signal goes to the process; the
+    kernel may give it to any thread that does not block it, and zenoh's do not): the router still stops,
+    exit 0, within WAIT_S. Its main thread used to wait on its stop event without a timeout, and never
+    woke to run Python's handler (it hung here every time; a CI run under load once hung on a plain
+    SIGTERM)."""
+    router = subprocess.Popen([sys.executable, "-m", "fleet.compose", "--router", "--listen",
+                               f"tcp/127.0.0.1:{free_port()}"],
+                              cwd=REPO_ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        assert router.stderr is not None
+        said = ""
+        while "listening on" not in said:  # until its ready line, or EOF if it died; the test timeout bounds this
+            line = router.stderr.readline()
+            assert line, f"the router ended before it was ready: {said}"
+            said += line
+        others = sorted(int(t) for t in os.listdir(f"/proc/{router.pid}/task") if int(t) != router.pid)
+        assert others, "the router runs no thread but its main one"
+        _signal_thread(router.pid, others[0], signal.SIGTERM)
         assert router.wait(timeout=WAIT_S) == 0
         assert "stopped" in router.stderr.read()
     finally:
