@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from comms.signing_key import ENV_KEY, ENV_KEY_FILE
@@ -44,3 +47,30 @@ def start_fleet(out: Path, fleet_id: str, endpoint: str, *flags: str) -> subproc
         time.sleep(0.1)  # polling a file another process writes, bounded by the deadline
     assert tlog.exists(), "the fleet did not start within 240 s"
     return launcher
+
+
+ROUTER_STOP_S = 15.0  # wall time for `fleet.compose --router` to stop on SIGINT before it is killed
+
+
+@contextmanager
+def router_process(*args: str) -> Iterator[tuple[subprocess.Popen, str]]:
+    """`python -m fleet.compose --router ARGS` once it says it listens: the process and what it said by then.
+    At the end, SIGINT if it still runs (killed if it does not stop within ROUTER_STOP_S)."""
+    router = subprocess.Popen([sys.executable, "-m", "fleet.compose", "--router", *args], cwd=ROOT,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        assert router.stderr is not None
+        said = ""
+        while "listening on" not in said:  # until its ready line, or EOF if it died; the test timeout bounds this
+            line = router.stderr.readline()
+            assert line, f"the router ended before it was ready: {said}"
+            said += line
+        yield router, said
+    finally:
+        if router.poll() is None:
+            router.send_signal(signal.SIGINT)
+            try:
+                router.wait(timeout=ROUTER_STOP_S)
+            except subprocess.TimeoutExpired:
+                router.kill()
+                router.wait()

@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import signal
 import socket
 import stat
 import subprocess
@@ -47,6 +46,7 @@ from scenario.schema import Scenario, load_scenario
 from fleet.topology import fleet_processes
 from gcs.build import build_ground_control
 from gcs.recorder import RecordedVehicle, Recorder
+from helpers import router_process
 from sim.build import build_physics
 from vehicles.build import build_vehicle
 
@@ -74,29 +74,6 @@ def scenario() -> Scenario:
 
 def sysid(scenario: Scenario, name: str) -> int:
     return scenario.vehicle(name).sysid
-
-
-@contextmanager
-def router_process(*args: str) -> Iterator[subprocess.Popen]:
-    """`python -m fleet.compose --router ARGS`, once it says it listens; SIGINT at the end."""
-    router = subprocess.Popen([sys.executable, "-m", "fleet.compose", "--router", *args], cwd=REPO_ROOT,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    try:
-        assert router.stderr is not None
-        said = ""
-        while "listening on" not in said:  # until its ready line, or EOF if it died; the test timeout bounds this
-            line = router.stderr.readline()
-            assert line, f"the router ended before it was ready: {said}"
-            said += line
-        yield router
-    finally:
-        if router.poll() is None:
-            router.send_signal(signal.SIGINT)
-            try:
-                router.wait(timeout=WAIT_S)
-            except subprocess.TimeoutExpired:
-                router.kill()
-                router.wait()
 
 
 class Network:

@@ -9,6 +9,7 @@ wait is on a condition with a timeout.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import ctypes
 import json
 import os
@@ -34,6 +35,7 @@ from fleet.credentials import SECRETS_IN_CONTAINER
 from fleet.options import RunOptions
 from scenario.schema import Scenario, load_scenario
 from fleet.topology import fleet_processes
+from helpers import router_process
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -280,15 +282,7 @@ def free_port() -> int:
 @pytest.mark.parametrize("stop_signal", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_router_starts_relays_and_stops_on_signal(stop_signal: signal.Signals) -> None:
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    router = subprocess.Popen([sys.executable, "-m", "fleet.compose", "--router", "--listen", endpoint],
-                              cwd=REPO_ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    try:
-        assert router.stderr is not None
-        said = ""
-        while "listening on" not in said:  # until its ready line, or EOF if it died; the test timeout bounds this
-            line = router.stderr.readline()
-            assert line, f"the router ended before it was ready: {said}"
-            said += line
+    with router_process("--listen", endpoint) as (router, said):
         assert endpoint in said, said
         client_args = argparse.Namespace(mode="client", connect=[endpoint])
         with open_session(zenoh_config(client_args)) as a, open_session(zenoh_config(client_args)) as b:
@@ -303,10 +297,6 @@ def test_router_starts_relays_and_stops_on_signal(stop_signal: signal.Signals) -
         router.send_signal(stop_signal)
         assert router.wait(timeout=WAIT_S) == 0
         assert "stopped" in router.stderr.read()
-    finally:
-        if router.poll() is None:
-            router.kill()
-            router.wait()
 
 
 _TGKILL = {"x86_64": 234, "aarch64": 131}  # the tgkill syscall's number (Linux), to signal one thread
@@ -328,25 +318,12 @@ def test_the_router_stops_when_a_signal_lands_on_one_of_zenohs_threads() -> None
     exit 0, within WAIT_S. Its main thread used to wait on its stop event without a timeout, and never
     woke to run Python's handler (it hung here every time; a CI run under load once hung on a plain
     SIGTERM)."""
-    router = subprocess.Popen([sys.executable, "-m", "fleet.compose", "--router", "--listen",
-                               f"tcp/127.0.0.1:{free_port()}"],
-                              cwd=REPO_ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    try:
-        assert router.stderr is not None
-        said = ""
-        while "listening on" not in said:  # until its ready line, or EOF if it died; the test timeout bounds this
-            line = router.stderr.readline()
-            assert line, f"the router ended before it was ready: {said}"
-            said += line
+    with router_process("--listen", f"tcp/127.0.0.1:{free_port()}") as (router, _):
         others = sorted(int(t) for t in os.listdir(f"/proc/{router.pid}/task") if int(t) != router.pid)
         assert others, "the router runs no thread but its main one"
         _signal_thread(router.pid, others[0], signal.SIGTERM)
         assert router.wait(timeout=WAIT_S) == 0
         assert "stopped" in router.stderr.read()
-    finally:
-        if router.poll() is None:
-            router.kill()
-            router.wait()
 
 
 # -- (4) docker compose's own check, where it can run ---------------------------
@@ -439,17 +416,6 @@ def test_each_host_profile_runs_its_share_through_its_own_router(split_document,
     assert set(split_document["secrets"]) == {s for service in services.values() for s in service["secrets"]}
 
 
-def _router(*args: str) -> subprocess.Popen:
-    router = subprocess.Popen([sys.executable, "-m", "fleet.compose", "--router", *args], cwd=REPO_ROOT,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    said = ""
-    while "listening on" not in said:  # until its ready line, or EOF if it died; the test timeout bounds this
-        line = router.stderr.readline()
-        assert line, f"the router ended before it was ready: {said}"
-        said += line
-    return router
-
-
 def test_the_split_routers_relay_both_ways_under_access_control(split_document, tmp_path: Path) -> None:
     """The hub and the spoke router entry points with the profiles' own split flags, on loopback, each with
     the fleet's access control (fleet access-control for the compose fleet id): physics on the hub reaches usv3
@@ -471,11 +437,10 @@ def test_the_split_routers_relay_both_ways_under_access_control(split_document, 
         return [{f"tcp/{HUB_HOST}:{compose.ROUTER_PORT}": hub_endpoint,
                  f"{SECRETS_IN_CONTAINER}/peer-router.json5": str(acl / "peer-router.json5")}.get(a, a) for a in flags]
 
-    routers = [_router("--config", str(acl / "router.json5"), "--listen", hub_endpoint,
-                       *split_flags(services[compose.ROUTER_SERVICE]))]
-    try:
-        routers.append(_router("--config", str(acl / "router.json5"), "--listen", spoke_endpoint,
-                               *split_flags(services[f"{compose.ROUTER_SERVICE}-host-b"])))
+    with router_process("--config", str(acl / "router.json5"), "--listen", hub_endpoint,
+                        *split_flags(services[compose.ROUTER_SERVICE])), \
+            router_process("--config", str(acl / "router.json5"), "--listen", spoke_endpoint,
+                           *split_flags(services[f"{compose.ROUTER_SERVICE}-host-b"])):
 
         def client(user: str, endpoint: str) -> zenoh.Session:
             return open_session(zenoh_config(argparse.Namespace(config=str(acl / f"{user}.json5"), connect=[endpoint])))
@@ -495,14 +460,6 @@ def test_the_split_routers_relay_both_ways_under_access_control(split_document, 
                 assert heard.is_set(), f"nothing on {key} crossed the routers"
         with pytest.raises(NetworkOpenError):
             open_session(zenoh_config(argparse.Namespace(mode="client", connect=[spoke_endpoint]))).close()
-    finally:
-        for router in routers:
-            router.send_signal(signal.SIGINT)
-            try:
-                router.wait(timeout=WAIT_S)
-            except subprocess.TimeoutExpired:
-                router.kill()
-                router.wait()
 
 
 # -- (6) the recorder service, natively: compose's own commands write the run folder ---------
@@ -551,27 +508,28 @@ def test_the_recorder_service_writes_the_run_folder_natively(scenario: Scenario,
     env = {**os.environ, "FLEET_SIGNING_KEY": key.secret.hex(), "PYTHONUNBUFFERED": "1"}
     logs = tmp_path / "logs"
     logs.mkdir()
-    routers, started = [], {}
-    try:
+    started: dict[str, subprocess.Popen] = {}
+    with contextlib.ExitStack() as routers:  # stopped last, after the services that use them
         for name, endpoint in routers_of.items():
-            routers.append(_router(*_native(services[name]["command"], mounts)[4:], "--listen", endpoint))
-        for name in [n for n in services if n not in routers_of and n != "bridge"]:
-            with open(logs / f"{name}.log", "w") as out:
-                started[name] = subprocess.Popen(_native(services[name]["command"], mounts), cwd=tmp_path, env=env,
-                                                 stdout=out, stderr=subprocess.STDOUT)
-        code = started[compose.RECORDER_SERVICE].wait(timeout=RECORDER_WAIT_S)
-        said = (logs / f"{compose.RECORDER_SERVICE}.log").read_text(errors="replace")
-        assert code == 0, said[-3000:]
-    finally:
-        for process in [*started.values(), *routers]:
-            if process.poll() is None:
-                process.send_signal(signal.SIGINT)
-        for process in [*started.values(), *routers]:
-            try:
-                process.wait(timeout=WAIT_S)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait()
+            routers.enter_context(router_process(*_native(services[name]["command"], mounts)[4:], "--listen", endpoint))
+        try:
+            for name in [n for n in services if n not in routers_of and n != "bridge"]:
+                with open(logs / f"{name}.log", "w") as out:
+                    started[name] = subprocess.Popen(_native(services[name]["command"], mounts), cwd=tmp_path,
+                                                     env=env, stdout=out, stderr=subprocess.STDOUT)
+            code = started[compose.RECORDER_SERVICE].wait(timeout=RECORDER_WAIT_S)
+            said = (logs / f"{compose.RECORDER_SERVICE}.log").read_text(errors="replace")
+            assert code == 0, said[-3000:]
+        finally:
+            for process in started.values():
+                if process.poll() is None:
+                    process.send_signal(signal.SIGINT)
+            for process in started.values():
+                try:
+                    process.wait(timeout=WAIT_S)
+                except subprocess.TimeoutExpired:
+                    process.kill()
+                    process.wait()
     folder = runs / scenario.name
     metrics = json.loads((folder / "metrics.json").read_text())
     assert metrics["verdict"] == "ok", metrics.get("verdict_reasons")
