@@ -19,6 +19,8 @@ import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
+from comms.mavlink_layout import HEADER_LEN, announced_length
+
 _STAMP = struct.Struct(">Q")
 
 
@@ -45,15 +47,14 @@ class TlogWriter:
 
 
 STAMP_BYTES = _STAMP.size
-_SIGNED = 0x01
 
 
 def records(data: bytes, offset: int = 0) -> Iterator[tuple[int, float, bytes]]:
     """The whole records of tlog bytes from ``offset``: (offset after it, wall stamp in s, the MAVLink 2 frame),
     up to the first that ``data`` ends inside (a tlog still being written)."""
-    while offset + STAMP_BYTES + 10 <= len(data):
+    while offset + STAMP_BYTES + HEADER_LEN <= len(data):
         frame = offset + STAMP_BYTES
-        size = 10 + data[frame + 1] + 2 + (13 if data[frame + 2] & _SIGNED else 0)
+        size = announced_length(data, frame)
         if frame + size > len(data):
             return
         stamp_s = _STAMP.unpack_from(data, offset)[0] / 1e6
