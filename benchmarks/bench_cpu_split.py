@@ -27,9 +27,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from fleet_processes import descendants  # noqa: E402
 from harness import BenchResult, add_common_arguments, figure, load_now  # noqa: E402
 from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
 
+from comms.mavlink_layout import HEADER_LEN, LENGTH_OFFSET, SYSID_OFFSET, message_id  # noqa: E402
 from comms.wire import PHYSICS_SYSID  # noqa: E402
 from gcs import tlog  # noqa: E402
 from scenario.schema import load_scenario  # noqa: E402
@@ -44,8 +46,9 @@ def newest_state_sim_s(path: Path) -> float:
     """The newest physics state's sim time in the tlog at ``path`` (ODOMETRY time_usec, its first payload field)."""
     newest = 0.0
     for _, _, frame in tlog.records(path.read_bytes() if path.exists() else b""):
-        if frame[5] == PHYSICS_SYSID and int.from_bytes(frame[7:10], "little") == ODOMETRY:
-            newest = max(newest, int.from_bytes(frame[10:10 + frame[1]][:8].ljust(8, b"\0"), "little") / 1e6)
+        if frame[SYSID_OFFSET] == PHYSICS_SYSID and message_id(frame) == ODOMETRY:
+            payload = frame[HEADER_LEN:HEADER_LEN + frame[LENGTH_OFFSET]]
+            newest = max(newest, int.from_bytes(payload[:8].ljust(8, b"\0"), "little") / 1e6)
     return newest
 
 
@@ -67,11 +70,8 @@ def process_name(pid: int, launcher_pid: int) -> str | None:
 
 def cpu_seconds(launcher_pid: int) -> dict[str, float]:
     """Each fleet process's CPU seconds so far (user + system, all its threads)."""
-    pids = [launcher_pid]
-    for task in Path(f"/proc/{launcher_pid}/task").iterdir():
-        pids += [int(c) for c in (task / "children").read_text().split()]
     out = {}
-    for pid in pids:
+    for pid in descendants(launcher_pid):
         name = process_name(pid, launcher_pid)
         try:
             fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()

@@ -36,6 +36,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from fleet_processes import descendants  # noqa: E402
 from harness import BenchResult, add_common_arguments, figure, load_now  # noqa: E402
 from scale_scenario import write_scale_scenario  # noqa: E402
 
@@ -51,31 +52,6 @@ BACKGROUND_DURATION_S = 3600.0  # the second fleet runs until it is stopped
 
 
 # ---------------------------------------------------------------- the processes of a fleet, from /proc
-
-def _children_map() -> dict[int, list[int]]:
-    children: dict[int, list[int]] = {}
-    for entry in os.scandir("/proc"):
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = Path(entry.path, "stat").read_text()
-        except OSError:
-            continue
-        ppid = int(stat.rsplit(")", 1)[1].split()[1])
-        children.setdefault(ppid, []).append(int(entry.name))
-    return children
-
-
-def descendants(pid: int) -> list[int]:
-    """``pid`` and every process below it."""
-    children = _children_map()
-    found, frontier = [], [pid]
-    while frontier:
-        p = frontier.pop()
-        found.append(p)
-        frontier.extend(children.get(p, []))
-    return found
-
 
 def _kb(text: str, field: str) -> int | None:
     for line in text.splitlines():
