@@ -33,6 +33,7 @@ from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
 
 from comms.mavlink_layout import HEADER_LEN, LENGTH_OFFSET, SYSID_OFFSET, message_id  # noqa: E402
 from comms.wire import PHYSICS_SYSID  # noqa: E402
+from comms.ports import free_port  # noqa: E402
 from gcs import tlog  # noqa: E402
 from scenario.schema import load_scenario  # noqa: E402
 
@@ -87,7 +88,8 @@ def measure(scenario: Path, duration_s: float, settle_s: float, window_s: float,
     """One run: (CPU seconds per process over the window, wall seconds of the window, sim seconds in it)."""
     out = scratch / "run"
     launcher = subprocess.Popen([sys.executable, "-m", "fleet.cli", "up", str(scenario), "--lockstep", "--no-figures",
-                                 "--duration", repr(duration_s), "--out", str(out)],
+                                 "--duration", repr(duration_s), "--out", str(out),
+                                 "--listen", f"tcp/127.0.0.1:{free_port()}"],  # not 7447: a fleet may be on it
                                 cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + START_UP_S

@@ -34,25 +34,19 @@ import zenoh
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from floor_node import router_config  # noqa: E402
 from growth import fit_growth  # noqa: E402
 from harness import BenchResult, add_common_arguments, figure, load_now  # noqa: E402
 from scale_scenario import write_scale_scenario  # noqa: E402
 
 from fleet.options import RunOptions  # noqa: E402
-from fleet.up import free_port, run_distributed  # noqa: E402
+from comms.ports import free_port  # noqa: E402
+from fleet.up import run_distributed  # noqa: E402
 
 CASE1 = ROOT / "scenarios" / "case1.toml"
 DT_S = 0.01
 FLOOR = [sys.executable, str(ROOT / "benchmarks" / "floor_node.py")]
 CHILD_TIMEOUT_S = 900.0
-
-
-def router(endpoint: str) -> zenoh.Session:
-    config = zenoh.Config()
-    config.insert_json5("mode", '"router"')
-    config.insert_json5("listen/endpoints", json.dumps([endpoint]))
-    config.insert_json5("scouting/multicast/enabled", "false")
-    return zenoh.open(config)
 
 
 def floor_run(vehicles: int, ticks: int, signing: bool, scratch: Path) -> float:
@@ -65,7 +59,7 @@ def floor_run(vehicles: int, ticks: int, signing: bool, scratch: Path) -> float:
         os.chmod(key_file, 0o600)
         key_args = ["--key-file", str(key_file)]
     net = ["--connect", endpoint, *key_args]
-    with router(endpoint):
+    with zenoh.open(router_config(endpoint)):
         echoes = [subprocess.Popen([*FLOOR, "echo", "--sysid", str(i), *net], stdout=subprocess.DEVNULL)
                   for i in range(1, vehicles + 1)]
         try:

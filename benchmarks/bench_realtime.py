@@ -40,7 +40,7 @@ from fleet_processes import descendants  # noqa: E402
 from harness import BenchResult, add_common_arguments, figure, load_now  # noqa: E402
 from scale_scenario import write_scale_scenario  # noqa: E402
 
-from fleet.up import free_port  # noqa: E402
+from comms.ports import free_port  # noqa: E402
 from scenario.schema import load_scenario  # noqa: E402
 
 CASE1 = ROOT / "scenarios" / "case1.toml"

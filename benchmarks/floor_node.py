@@ -40,9 +40,19 @@ UNKNOWN_COVARIANCE = [math.nan] + [0.0] * 20
 
 
 def session_config(endpoint: str) -> zenoh.Config:
+    """A client of the benchmark's router at ``endpoint``."""
     config = zenoh.Config()
     config.insert_json5("mode", '"client"')
     config.insert_json5("connect/endpoints", json.dumps([endpoint]))
+    config.insert_json5("scouting/multicast/enabled", "false")
+    return config
+
+
+def router_config(endpoint: str) -> zenoh.Config:
+    """The benchmark's router, listening on ``endpoint``."""
+    config = zenoh.Config()
+    config.insert_json5("mode", '"router"')
+    config.insert_json5("listen/endpoints", json.dumps([endpoint]))
     config.insert_json5("scouting/multicast/enabled", "false")
     return config
 

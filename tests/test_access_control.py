@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import socket
 import stat
 import subprocess
 import sys
@@ -35,9 +34,10 @@ from comms.network import NetworkOpenError, open_session, zenoh_config
 from comms.validation import RejectedMessage
 from comms.wire import GCS_SYSID, FleetWire, HeartbeatMsg, RadioStatusMsg
 from comms.zenoh_bus import ZenohBus
+from comms.ports import free_port
 from fleet.access_control import (GCS, GCS_CLI, GCS_STATUS, GCS_VIEW, PHYSICS, RECORDER, VEHICLE_PUTS,
                                   fleet_roles)
-from gcs.view import view_subscriptions
+from gcs.view_command import view_subscriptions
 from fleet.options import RunOptions
 from fleet.build import leader_trajectory
 from fleet.credentials import PRIVATE_MODE, SECRETS_IN_CONTAINER, AccessControlFiles, render_router, write_access_control
@@ -60,11 +60,6 @@ ROGUE = "usv1"   # sysid 2 in Case 1 (the UAV is 1)
 VICTIM = "usv2"  # sysid 3
 FLEET = f"acl{os.getpid()}"
 
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture(scope="module")

@@ -25,7 +25,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from comms.modes import ARDUPILOT_MODES, Mode, custom_mode
 from comms.signing_key import SigningKey
-from fleet.up import free_port
+from comms.ports import free_port
 from gcs.geodetic import GeodeticFrame
 from scenario.schema import load_scenario
 from vehicles.build import build_vehicle

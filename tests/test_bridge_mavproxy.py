@@ -21,7 +21,7 @@ import pytest
 from helpers import CASE1, ROOT
 from pymavlink import mavutil
 
-from fleet.up import free_port
+from comms.ports import free_port
 from gcs.geodetic import GeodeticFrame
 from scenario.schema import load_scenario
 

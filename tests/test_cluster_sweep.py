@@ -120,7 +120,7 @@ def test_a_study_on_a_cluster_gives_the_records_and_metrics_of_the_local_pool(sc
 
 def test_an_unreachable_cluster_is_one_line_and_exit_2(tmp_path: Path) -> None:
     """No scheduler at the address: one line naming it, and exit 2."""
-    from fleet.up import free_port
+    from comms.ports import free_port
 
     address = f"tcp://127.0.0.1:{free_port()}"
     done = subprocess.run([sys.executable, "-m", "fleet.cli", "stress", CASE1, *GRID, "--out",

@@ -16,7 +16,6 @@ import os
 import platform
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -30,6 +29,7 @@ import zenoh
 from comms.network import NetworkOpenError, add_network_arguments, open_session, zenoh_config
 from fleet import cli as fleet_cli
 from comms.signing_key import SigningKey, write_key_file
+from comms.ports import free_port
 from fleet import compose
 from fleet.credentials import SECRETS_IN_CONTAINER
 from fleet.options import RunOptions
@@ -273,11 +273,6 @@ def test_fleet_services_sign_with_the_key_of_the_env_file(document: dict[str, An
 
 # -- (3) the router entry point -------------------------------------------------
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
 
 @pytest.mark.parametrize("stop_signal", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_router_starts_relays_and_stops_on_signal(stop_signal: signal.Signals) -> None:
@@ -498,7 +493,10 @@ def test_the_recorder_service_writes_the_run_folder_natively(scenario: Scenario,
     hub = routers_of[compose.ROUTER_SERVICE]
     assert fleet_cli.main(["access-control", str(REPO_ROOT / SCENARIO_ON_HOST), "--out", str(acl), "--fleet-id",
                            compose.COMPOSE_FLEET_ID, "--listen", hub]) == 0
+    # the recorder's own router listens on its container's loopback; here, on a free port of this one, so a
+    # fleet already running on this machine (on 7447, `fleet up`'s default) is not in its way
     mounts = {compose.SCENARIO_IN_CONTAINER: str(REPO_ROOT / SCENARIO_ON_HOST), f"tcp/{HUB_HOST}:7447": hub,
+              compose.RECORDER_LISTEN: f"tcp/127.0.0.1:{free_port()}",
               compose.ROUTER_CONFIG_IN_CONTAINER: str(acl / "router.json5"), SECRETS_IN_CONTAINER: str(acl),
               compose.RUNS_IN_CONTAINER + f"/{scenario.name}": str(runs / scenario.name),
               **{f"tcp/{name}:{compose.ROUTER_PORT}": endpoint for name, endpoint in routers_of.items()},

@@ -23,7 +23,8 @@ from fleet.options import RunOptions
 from scenario.link_options import LinkSettings, settings_scenario
 from fleet.run import run_in_memory
 from scenario.schema import load_scenario
-from fleet.up import free_port, run_distributed
+from comms.ports import free_port
+from fleet.up import run_distributed
 
 ROOT = Path(__file__).resolve().parents[1]
 CASE1 = ROOT / "scenarios" / "case1.toml"

@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 import os
 import random
-import socket
 import threading
 import time
 from collections import Counter
@@ -41,6 +40,7 @@ from comms.network import NetworkOpenError, open_session
 from comms.validation import MessageBounds, RejectedMessage
 from comms.wire import GCS_SYSID, PHYSICS_SYSID, FleetWire, HeartbeatMsg
 from comms.zenoh_bus import ZenohBus
+from comms.ports import free_port
 from fleet.options import RunOptions
 from fleet.run import run_in_memory
 from scenario.schema import load_scenario
@@ -53,11 +53,6 @@ BOUNDS = MessageBounds.from_config(SCENARIO.plausibility)
 KINDS = {v.sysid: v.kind for v in SCENARIO.vehicles}
 WAIT_S = 10.0
 
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def session_config(mode: str, *, listen: str | None = None, connect: str | None = None) -> zenoh.Config:

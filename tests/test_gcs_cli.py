@@ -14,7 +14,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 from comms import keys
 from comms.network import open_session, zenoh_config
 from comms.signing_key import SigningKey, write_key_file
-from fleet.up import free_port
+from comms.ports import free_port
 
 pytestmark = pytest.mark.slow
 

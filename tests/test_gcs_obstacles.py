@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from helpers import gcs, run_key_file, start_fleet
 
-from fleet.up import free_port
+from comms.ports import free_port
 
 pytestmark = pytest.mark.slow
 RUN_S = 26.0  # sim (and wall) time: USV4's closest pass by the buoy is at about 19 s (in memory, added at 5 s)

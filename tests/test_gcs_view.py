@@ -16,7 +16,7 @@ import pytest
 from helpers import CASE1, ROOT, gcs, run_key_file, start_fleet
 from rrd_helpers import latest_at, timed_rows
 
-from fleet.up import free_port
+from comms.ports import free_port
 from gcs.report.rerun_recording import write_rerun_recording
 
 BUOY = (7.99, -7.85)

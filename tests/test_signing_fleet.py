@@ -40,7 +40,8 @@ from comms.wire import GCS_SYSID, PHYSICS_SYSID, FleetWire
 from fleet.options import RunOptions
 from fleet.run import run_in_memory
 from scenario.schema import load_scenario
-from fleet.up import free_port, run_distributed
+from comms.ports import free_port
+from fleet.up import run_distributed
 from helpers import ROOT
 
 pytestmark = pytest.mark.slow

@@ -31,6 +31,7 @@ from comms.network import (
     zenoh_config,
 )
 from comms.zenoh_bus import COUNTER_NAMES, ZenohBus
+from comms.ports import free_port
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -59,11 +60,6 @@ def decode(raw: bytes, key: str = "") -> Note:
 
 
 # -- helpers and fixtures -----------------------------------------------------
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def parse(argv: list[str]) -> argparse.Namespace:
