@@ -3,8 +3,10 @@
 # vehicle, the GCS mission and the bridge.
 FROM python:3.11-slim
 
+# OPENBLAS_NUM_THREADS: one BLAS thread per process, as `fleet up` starts its children (fleet/children.py)
 ENV PYTHONUNBUFFERED=1 \
     PYTHONDONTWRITEBYTECODE=1 \
+    OPENBLAS_NUM_THREADS=1 \
     PIP_NO_CACHE_DIR=1 \
     PIP_DISABLE_PIP_VERSION_CHECK=1 \
     NUMBA_CACHE_DIR=/tmp/numba-cache \

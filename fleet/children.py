@@ -14,6 +14,7 @@ report and says so (:func:`child_status`).
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import time
@@ -23,9 +24,20 @@ from dataclasses import dataclass
 from fleet.child_logs import ChildLogs
 from fleet.outages import exit_description
 
+# Each fleet process computes on one thread; numpy's OpenBLAS starts a pool of one thread per core at import,
+# which on a host of a dozen such processes only costs CPU (0.15 s against 0.32 s to import numpy here, measured):
+# one BLAS thread each, unless the operator set it (as Ray does for its workers with OMP_NUM_THREADS)
+BLAS_THREADS_ENV = {"OPENBLAS_NUM_THREADS": "1"}
+
 STOP_TIMEOUT_S = 10.0
 EXIT_GRACE_S = 2.0
 POLL_S = 0.05  # how often the log files are read for a report while children stop
+
+
+def child_environment(extra: dict[str, str]) -> dict[str, str]:
+    """The environment a launcher starts its children with: its own, unbuffered output, one BLAS thread (unless
+    set already), then ``extra`` (the signing key's variables)."""
+    return {**BLAS_THREADS_ENV, **os.environ, "PYTHONUNBUFFERED": "1", **extra}
 
 
 @dataclass

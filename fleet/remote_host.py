@@ -12,7 +12,6 @@ process, its closing report, and the problems that make this host's share incomp
 
 from __future__ import annotations
 
-import os
 import signal
 import sys
 import threading
@@ -31,7 +30,7 @@ from comms.wire import RECORDER_SYSID, FleetWire
 from comms.zenoh_bus import ZenohBus
 from fleet.options import RunOptions
 from fleet.child_logs import ChildLogs
-from fleet.children import Child, RestartSchedule, child_status, closing_report, finish
+from fleet.children import Child, RestartSchedule, child_environment, child_status, closing_report, finish
 from fleet.fleet_signing import FleetKey, fleet_key
 from fleet.hosts import host_share, launcher_router_config
 from fleet.output import write_json_atomic
@@ -95,7 +94,7 @@ def _run(scenario_path: Path, options: RunOptions, processes: Sequence[str], dur
     finished_telemetry: set[int] = set()
     started = time.monotonic()
     try:
-        child_env = {**os.environ, "PYTHONUNBUFFERED": "1", **signing.child_env}
+        child_env = child_environment(signing.child_env)
         for child in children:
             child.process = logs.start(child.name, child.argv, child_env)
         while not stop.is_set():

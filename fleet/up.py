@@ -17,9 +17,7 @@ recorded apart (``refused-frames.jsonl``).
 from __future__ import annotations
 
 import logging
-import os
 import signal
-import socket
 import sys
 import threading
 import time
@@ -30,13 +28,14 @@ import numpy as np
 import zenoh
 
 from comms import keys
+from comms.ports import free_port
 from comms.network import zenoh_reason
 from comms.validation import MessageBounds, RejectedMessage
 from comms.wire import GCS_SYSID, RECORDER_SYSID, FleetWire
 from comms.zenoh_bus import ZenohBus
 from fleet.options import RunOptions
 from fleet.child_logs import ChildLogs
-from fleet.children import Child, RestartSchedule, child_status, closing_report, finish
+from fleet.children import Child, RestartSchedule, child_environment, child_status, closing_report, finish
 from fleet.collator import TickCollator
 from fleet.credentials import AccessControlFiles, run_folder_access_control, shared_access_control
 from fleet.frame_log import REFUSED_FILE_NAME, FrameLog
@@ -65,12 +64,6 @@ log = logging.getLogger(__name__)
 
 def physics_done(physics: Child) -> bool:
     return physics.process is not None and physics.process.poll() is not None
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float | None = None,
@@ -131,7 +124,10 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
     try:
         session = zenoh.open(config)
     except zenoh.ZError as exc:
-        raise FleetError(f"cannot open the fleet's router on {endpoint}: {zenoh_reason(exc)}") from None
+        reason = zenoh_reason(exc)
+        hint = (f"; another fleet or Zenoh router is listening there: give this one --listen with a free port, e.g. "
+                f"--listen tcp/127.0.0.1:{free_port()}" if "Address already in use" in reason else "")
+        raise FleetError(f"cannot open the fleet's router on {endpoint}: {reason}{hint}") from None
     tlog = TlogWriter(out_dir / "fleet.tlog") if out_dir is not None else None
     frames = FrameLog(wire, tlog, out_dir / REFUSED_FILE_NAME if out_dir is not None else None)
     verify = frames.verifier()
@@ -155,7 +151,7 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
         collator = TickCollator(set(kinds), scenario.time.control_period_s,
                                 telemetry_wait_ticks=REALTIME_TELEMETRY_WAIT_TICKS if realtime else None)
         last_tick = int(round(duration_s / scenario.time.control_period_s))
-        child_env = {**os.environ, "PYTHONUNBUFFERED": "1", **signing.child_env}
+        child_env = child_environment(signing.child_env)
         for child in viewers + children + bridges:  # the viewer first: it hears the fleet from its first tick
             child.process = logs.start(child.name, child.argv, child_env)
         started = time.monotonic()

@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import math
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -368,3 +369,28 @@ def test_bad_arguments_files_and_names_give_one_line_and_exit_2(tmp_path):
         assert "Traceback" not in stderr, where
         assert len(lines) == 1, (where, stderr)
         assert expected in lines[0], (where, lines[0])
+
+
+def test_fleet_up_on_a_port_another_fleet_holds_says_so_and_keeps_the_run_folder(tmp_path):
+    """A second fleet started on the first's port (`fleet up`'s default, 7447, when one already runs): exit 2,
+    no traceback, its last line names the port in use and offers a free one for --listen; a run folder already
+    at --out is left as it was (nothing in it overwritten or removed)."""
+    out = tmp_path / "out"
+    out.mkdir()
+    earlier = {"metrics.json": b'{"verdict": "ok"}', "fleet.tlog": b"\x00" * 64}
+    for name, data in earlier.items():
+        (out / name).write_bytes(data)
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        done = subprocess.run([sys.executable, "-m", "fleet.cli", "up", str(CASE1), "--out", str(out), "--duration",
+                               "1", "--no-figures", "--listen", f"tcp/127.0.0.1:{port}"],
+                              cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2, done.stderr
+    assert "Traceback" not in done.stderr
+    last = done.stderr.strip().splitlines()[-1]
+    assert f"127.0.0.1:{port}" in last and "Address already in use" in last, last
+    assert "--listen tcp/127.0.0.1:" in last.split("e.g.")[-1], last
+    assert sorted(p.name for p in out.iterdir()) == sorted(earlier)
+    assert all((out / name).read_bytes() == data for name, data in earlier.items())

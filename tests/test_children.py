@@ -13,7 +13,7 @@ import pytest
 
 from fleet import children as children_module
 from fleet.child_logs import ChildLogs
-from fleet.children import Child, child_status, closing_report, finish
+from fleet.children import Child, child_environment, child_status, closing_report, finish
 
 REPORT = 'import json, signal, sys, time\n'
 # a process that, on SIGINT, prints its report and then hangs: a straggler on a loaded machine
@@ -131,3 +131,13 @@ def test_a_killed_child_is_due_again_after_the_backoff_up_to_the_limit_and_count
     never = RestartSchedule(0, 1.0)
     never.killed("gcs", 5.0)
     assert not never.pending and dict(never.counts) == {"gcs": 0}  # killed, counted as never restarted
+
+
+def test_children_get_one_blas_thread_unless_the_operator_chose_and_the_signing_variables_last(monkeypatch):
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    monkeypatch.setenv("FLEET_SIGNING_KEY_FILE", "/elsewhere")
+    env = child_environment({"FLEET_SIGNING_KEY_FILE": "/run/signing.key"})
+    assert env["OPENBLAS_NUM_THREADS"] == "1" and env["PYTHONUNBUFFERED"] == "1"
+    assert env["FLEET_SIGNING_KEY_FILE"] == "/run/signing.key"
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "4")
+    assert child_environment({})["OPENBLAS_NUM_THREADS"] == "4"
