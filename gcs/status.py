@@ -19,10 +19,13 @@ Nothing heard: no table, an error naming the fleet id with a hint at why
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
 import sys
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass, field
+from operator import itemgetter
 
 from pymavlink.dialects.v20 import common as mavlink2
 
@@ -53,6 +56,14 @@ def status_subscriptions(fleet_id: str) -> list[str]:
     numbers (its loss is counted from their gaps: a stream it may not read would show as loss), heartbeats,
     position broadcasts and radio reports among them."""
     return [keys.every_vehicle(fleet_id, s) for s in SEQUENCED_STREAMS]
+
+
+def in_arrival_order(subscriptions: Iterable) -> list[tuple[int, object]]:
+    """What ``subscriptions`` hold, ``(arrival number, item)`` pairs, drained and merged in the order they
+    arrived. A vehicle's streams share one sequence counter: counted subscription by subscription, the
+    frames of two drains more than half the counter's range apart (128 frames, about 0.4 s of a vehicle's
+    streams) would count each other as lost, as a loaded machine's late drains did."""
+    return sorted((entry for sub in subscriptions for entry in sub.drain()), key=itemgetter(0))
 
 
 @dataclass
@@ -161,7 +172,9 @@ def run(args: argparse.Namespace) -> int:
         positions = framed.subscribe(keys.every_vehicle(args.fleet_id, keys.POSITION))
         # a second verifier: each has its own replay state, and these frames reach the first one too
         sequence_wire = FleetWire(GCS_STATUS_SYSID, kinds, signing_key(args))
-        sequenced = ZenohBus(proc.session, bytes, lambda raw, key: frame_header(sequence_wire.verify(raw, key)))
+        arrivals = itertools.count()  # one count over every header subscription (in_arrival_order)
+        sequenced = ZenohBus(proc.session, bytes,
+                             lambda raw, key: (next(arrivals), frame_header(sequence_wire.verify(raw, key))))
         headers = [sequenced.subscribe(k) for k in status_subscriptions(args.fleet_id)]
         started = next_draw = time.monotonic()
         live = not args.once
@@ -178,9 +191,8 @@ def run(args: argparse.Namespace) -> int:
                 for radio in radios.drain():
                     if isinstance(radio, RadioStatusMsg):
                         table.radio(radio)
-                for sub in headers:
-                    for header in sub.drain():
-                        table.loss.add(header.source_system, header.source_component, header.sequence)
+                for _, header in in_arrival_order(headers):
+                    table.loss.add(header.source_system, header.source_component, header.sequence)
                 for msg in positions.drain():
                     table.position(msg, leader.sample(msg.time_s).position_m, now)
                 table.signature_counts(proc.wire.rejections(), [proc.bus.counters(), framed.counters()])

@@ -52,3 +52,40 @@ def test_loss_ratio_over_a_long_lossy_reordered_stream():
         seqs[i], seqs[i + 1] = seqs[i + 1], seqs[i]
     counts = _feed(seqs).sources[(2, 1)]
     assert counts.lost == 300 and counts.duplicates == 0 and abs(counts.loss_ratio - 0.1) < 1e-12
+
+
+class _Held:
+    """A subscription's queue as gcs status drains it: ``(arrival number, sequence)`` pairs."""
+
+    def __init__(self) -> None:
+        self.items: list[tuple[int, int]] = []
+
+    def drain(self) -> list[tuple[int, int]]:
+        out, self.items = self.items, []
+        return out
+
+
+def test_gcs_status_counts_a_late_drain_of_three_streams_in_arrival_order():
+    """One vehicle's three streams share its sequence counter (actuator, telemetry, position in turn, 300
+    frames a second); a drain 0.6 s late holds 60 of each. Merged in arrival order nothing is lost; taken
+    subscription by subscription, as gcs status did, a loaded machine's late drain showed most of it lost
+    (75 % measured on a loopback fleet whose status loop was delayed 0.6 s a drain)."""
+    from gcs.status import in_arrival_order
+
+    streams = [_Held(), _Held(), _Held()]
+    merged, one_by_one = SequenceTracker(), SequenceTracker()
+    arrival = 0
+    for _drain in range(5):
+        for _ in range(60):
+            for stream in streams:
+                stream.items.append((arrival, arrival % 256))
+                arrival += 1
+        held = [list(s.items) for s in streams]
+        for _, seq in in_arrival_order(streams):
+            merged.add(2, 1, seq)
+        for items in held:
+            for _, seq in items:
+                one_by_one.add(2, 1, seq)
+    assert merged.sources[(2, 1)].received == 900 and merged.sources[(2, 1)].lost == 0
+    assert all(not s.items for s in streams)  # drained
+    assert one_by_one.sources[(2, 1)].loss_ratio > 0.3  # what the merge is for
