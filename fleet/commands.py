@@ -13,7 +13,7 @@ from comms.network import NetworkConfigError, validate_endpoint
 from fleet.options import RunOptions
 from fleet.access_control import GCS_STATUS
 from fleet.credentials import RUN_FOLDER_NAME, client_file_name
-from fleet.credentials import add_command as add_access_control_command
+from fleet.access_control_command import add_command as add_access_control_command
 from scenario.errors import FleetError
 from scenario.link_options import add_link_arguments, link_settings, settings_scenario
 from fleet.output import prepare_folder, write_json_atomic, write_pictures, write_trajectory
