@@ -39,11 +39,13 @@ import math
 from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, NamedTuple
-
-import numpy as np
+from numbers import Integral
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from comms.mavlink_layout import MAGIC_V2, MAX_FRAME_LEN, SIGNATURE_LEN, announced_length
+
+if TYPE_CHECKING:
+    import numpy as np
 
 __all__ = [
     "PROFILES", "SIGNATURE_LEN", "Bernoulli", "Delivery", "GilbertElliott", "LatencyModel", "Link", "LinkConfig",
@@ -188,6 +190,8 @@ class _Uniforms:
     """Uniform [0, 1) doubles from one generator, drawn in blocks (same sequence as one at a time)."""
 
     def __init__(self, seed_sequence: np.random.SeedSequence) -> None:
+        import numpy as np
+
         self._rng = np.random.Generator(np.random.PCG64(seed_sequence))
         self._buffer: list[float] = []
         self._next = 0
@@ -202,8 +206,10 @@ class _Uniforms:
 
 
 def _seed_sequences(seed: int, name: str) -> list[np.random.SeedSequence]:
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+    if isinstance(seed, bool) or not isinstance(seed, Integral) or seed < 0:  # numpy's integers are Integral
         raise ValueError(f"seed = {seed!r}: an integer >= 0")
+    import numpy as np  # when a link is made: a process that makes none (a perfect-link fleet) never loads numpy
+
     digest = hashlib.sha256(name.encode("utf-8")).digest()
     spawn_key = tuple(int.from_bytes(digest[i:i + 4], "little") for i in range(0, 16, 4))
     return np.random.SeedSequence(int(seed), spawn_key=spawn_key).spawn(2)  # [loss, jitter]
@@ -351,7 +357,7 @@ class Link:
         """Offer one frame (raw MAVLink bytes, or its wire size in bytes) carrying ``payload`` at ``now_s``."""
         if isinstance(frame_or_size, (bytes, bytearray, memoryview)):
             size = frame_wire_size(frame_or_size)
-        elif isinstance(frame_or_size, (int, np.integer)) and not isinstance(frame_or_size, bool) \
+        elif isinstance(frame_or_size, Integral) and not isinstance(frame_or_size, bool) \
                 and frame_or_size > 0:
             size = int(frame_or_size)
         else:

@@ -68,7 +68,7 @@ from scenario.errors import FleetError
 from scenario.schema import Scenario
 from gcs.bridge import subscriptions as bridge_subscriptions
 from gcs.status import status_subscriptions
-from gcs.view import view_subscriptions
+from gcs.view_command import view_subscriptions
 
 PHYSICS = "physics"
 GCS = "gcs"

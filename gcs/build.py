@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 from scenario.link_rates import leader_rate_hz
 from scenario.schema import Scenario
 from gcs.leader import CircleTrajectory, GroundControl, LeaderTrajectory, Trajectory
-from gcs.recorder import RecordedVehicle, Recorder
 from gcs.waypoints import WaypointTrajectory
+
+if TYPE_CHECKING:
+    from gcs.recorder import Recorder
 
 
 def leader_trajectory(s: Scenario) -> Trajectory:
@@ -25,6 +28,8 @@ def leader_trajectory(s: Scenario) -> Trajectory:
 
 def build_recorder(s: Scenario, fleet_id: str, telemetry_max_age_s: float = math.inf) -> Recorder:
     """The recorder of a run: the scenario's vehicles, leader and offsets (scenario.offsets)."""
+    from gcs.recorder import RecordedVehicle, Recorder  # it loads numpy, which the GCS process never needs
+
     return Recorder([RecordedVehicle(v.name, v.kind, v.sysid, tuple(v.formation_offset_m)) for v in s.vehicles],
                     leader_trajectory(s), s.known_model.usv_hand_point_distance_m, fleet_id,
                     telemetry_max_age_s=telemetry_max_age_s, offset_frame=s.formation.offset_frame,

@@ -25,6 +25,7 @@ from comms.network import NetworkConfigError, NetworkOpenError, add_network_argu
 from scenario.errors import FleetError
 from scenario.link_options import add_link_arguments
 from gcs.silence import EXIT_UNREACHABLE, NoAnswer
+from gcs.view_command import add_parser as add_view
 
 ACTIONS = ("arm", "disarm", "hold", "resume")
 
@@ -67,8 +68,6 @@ def build_parser() -> argparse.ArgumentParser:
     _common(status)
     status.add_argument("--once", action="store_true", help="listen for --seconds, print one table, exit")
     status.add_argument("--seconds", type=positive_float, default=2.0, help="with --once: how long to listen (default: 2)")
-    from gcs.view import add_parser as add_view
-
     add_view(groups, _common)
     obstacle = groups.add_parser("obstacle", help="buoys, with the fence mission protocol")
     ops = obstacle.add_subparsers(dest="op", required=True)

@@ -23,12 +23,10 @@ import argparse
 import json
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
-from comms import cli, keys
 from comms.runtime import ProcessBus
 from comms.validation import MessageBounds, RejectedMessage
 from comms.wire import GCS_VIEW_SYSID
@@ -36,57 +34,14 @@ from comms.zenoh_bus import ZenohBus
 from gcs.build import leader_trajectory
 from gcs.fence_history import FenceHistory
 from gcs.recorder import RecordedVehicle
+from gcs.view_command import outputs_of, view_subscriptions
 from scenario.errors import FleetError
 from scenario.offsets import OffsetFrame
 from scenario.schema import Scenario, load_scenario
 
-DEFAULT_GRPC_PORT = 9876  # rerun's own defaults
-DEFAULT_WEB_PORT = 9090
 APPLICATION_ID = "uavusv_fleet"
 FLUSH_PERIOD_S = 0.2  # wall time between sends to the viewer: a fifth of a second of lag, one call per entity
 EXIT_UNREACHABLE = 3
-
-
-def view_subscriptions(fleet_id: str) -> list[str]:
-    """The key expressions ``gcs view`` subscribes with (``*/fence`` includes the GCS's ``all/fence``)."""
-    return [keys.every_vehicle(fleet_id, keys.STATE), keys.every_vehicle(fleet_id, keys.TELEMETRY),
-            keys.every_vehicle(fleet_id, keys.POSITION), keys.fleet_key(fleet_id, keys.LEADER),
-            keys.every_vehicle(fleet_id, keys.FENCE)]
-
-
-def add_parser(groups: argparse._SubParsersAction, common) -> None:
-    """The ``view`` sub-command; ``common`` adds the scenario, --fleet-id and the network flags."""
-    p = groups.add_parser("view", help="the fleet in the rerun viewer, live (spawned, served or saved)")
-    common(p)
-    out = p.add_argument_group("viewer")
-    where = out.add_mutually_exclusive_group()
-    where.add_argument("--spawn", action="store_true",
-                       help="a native viewer on this machine, or the one listening on --grpc-port (the default)")
-    where.add_argument("--serve", action="store_true",
-                       help="serve gRPC on --grpc-port and the web viewer on --web-port")
-    out.add_argument("--save", type=Path, metavar="FILE", help="also (or only) write the recording to FILE (.rrd)")
-    out.add_argument("--grpc-port", type=_port, default=DEFAULT_GRPC_PORT,
-                     help="the viewer's (--spawn) or the server's (--serve) gRPC port (default: %(default)s)")
-    out.add_argument("--web-port", type=_port, default=DEFAULT_WEB_PORT,
-                     help="--serve: the web viewer's HTTP port (default: %(default)s)")
-    out.add_argument("--bind", default="127.0.0.1", metavar="IP",
-                     help="--serve: the address the gRPC server listens on (default: %(default)s)")
-
-
-def _port(text: str) -> int:
-    port = cli.positive_int(text)
-    if port > 65535:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a TCP port (1..65535)")
-    return port
-
-
-def outputs_of(args: argparse.Namespace):
-    """The ViewerOutputs the flags ask for: a spawned viewer unless --serve, or --save alone, says otherwise."""
-    from gcs.report.rerun_sinks import ViewerOutputs
-
-    spawn = args.spawn or not (args.serve or args.save is not None)
-    return ViewerOutputs(spawn=spawn, serve=args.serve, save=args.save, grpc_port=args.grpc_port,
-                         web_port=args.web_port, bind=args.bind)
 
 
 def scene_extent_m(scenario: Scenario) -> np.ndarray:

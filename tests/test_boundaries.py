@@ -110,21 +110,35 @@ def test_boundary_checker_recognises_every_import_form():
     assert (3, "vehicles.sim") in imported_modules(source, ["vehicles", "sub"])
 
 
-def _loaded_heavy_modules(*modules: str) -> list[str]:
-    """Which of numba, llvmlite and scipy importing ``modules`` loads, in a fresh interpreter."""
+def _loaded_heavy_modules(*modules: str, heavy: tuple[str, ...] = ("numba", "llvmlite", "scipy")) -> list[str]:
+    """Which of ``heavy`` importing ``modules`` loads, in a fresh interpreter."""
     probe = (f"import sys, {', '.join(modules)}; "
-             "print(' '.join(m for m in ('numba', 'llvmlite', 'scipy') if m in sys.modules))")
+             f"print(' '.join(m for m in {heavy!r} if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", probe], cwd=REPO_ROOT, capture_output=True, text=True,
                          timeout=60, check=True)
     return out.stdout.split()
 
 
-def test_a_vehicle_process_loads_no_compiler_and_no_scipy():
-    """The vehicle program (``python -m vehicles``) imports neither numba nor scipy, directly or through
-    another module: a vehicle's arithmetic is small enough for plain floats, and numba's start-up (its
+def test_a_vehicle_process_loads_no_compiler_no_scipy_and_no_numpy():
+    """The vehicle program (``python -m vehicles``) imports neither numba nor scipy nor numpy, directly or
+    through another module: a vehicle's arithmetic is small enough for plain floats, and numba's start-up (its
     import, its target's registries, which import scipy.linalg) cost each vehicle process about 1.1 s
-    of CPU and 120 MiB resident before it computed anything."""
-    assert _loaded_heavy_modules("vehicles.process") == []
+    of CPU and 120 MiB resident before it computed anything; numpy, which only an impaired link's random
+    streams need (comms.link_model loads it when it makes one), cost 0.17 s of CPU and 13 MiB more (importing
+    vehicles.process, 0.45 s against 0.28 s)."""
+    assert _loaded_heavy_modules("vehicles.process", heavy=("numba", "llvmlite", "scipy", "numpy")) == []
+
+
+def test_the_gcs_command_line_and_its_mission_process_load_no_numpy():
+    """``gcs`` (its parser, every sub-command's arguments) and ``gcs mission start``, the fleet's GCS process,
+    import neither numpy nor the simulator: of the gcs tools only ``gcs view`` loads numpy, when it runs
+    (gcs.view_command is the viewer's command line without it). Importing gcs.mission took 0.39 s of CPU
+    with numpy, 0.22 s without."""
+    probe = "import gcs.cli, gcs.mission; gcs.cli.build_parser()"
+    out = subprocess.run([sys.executable, "-c", probe + "; import sys; print(' '.join(m for m in "
+                          "('numpy', 'numba', 'scipy', 'rerun') if m in sys.modules))"],
+                         cwd=REPO_ROOT, capture_output=True, text=True, timeout=60, check=True)
+    assert out.stdout.split() == []
 
 
 def test_the_fleet_command_line_and_the_launcher_load_no_simulator():

@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import itertools
 import math
+from typing import TYPE_CHECKING
 
-import numpy as np
+if TYPE_CHECKING:
+    import numpy as np
 
 
 class RbfFeatures:
@@ -23,7 +25,10 @@ class RbfFeatures:
 
     @property
     def centres(self) -> np.ndarray:
-        """The centres as an (n, 2) array (for inspection; the features use :attr:`centre_pairs`)."""
+        """The centres as an (n, 2) array (for inspection; the features use :attr:`centre_pairs`, and a vehicle
+        process never loads numpy)."""
+        import numpy as np
+
         return np.array(self.centre_pairs, dtype=np.float64)
 
     def __len__(self) -> int:
