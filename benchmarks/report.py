@@ -26,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from harness import DEFAULT_OUT, SCHEMA, format_result  # noqa: E402
 from growth import MODELS  # noqa: E402
 
-ORDER = ("inmemory", "distributed", "cpu_split", "realtime", "links", "signing", "scenario_load")
+ORDER = ("inmemory", "distributed", "cpu_split", "realtime", "links", "signing", "receive", "scenario_load")
 
 
 def read_results(folder: Path) -> dict[str, dict[str, Any]]:

@@ -28,7 +28,7 @@ import naive_fleet  # noqa: E402
 
 from scenario.schema import load_scenario  # noqa: E402
 
-NAMES = ("inmemory", "distributed", "cpu_split", "realtime", "links", "signing", "scenario_load")
+NAMES = ("inmemory", "distributed", "cpu_split", "realtime", "links", "signing", "receive", "scenario_load")
 SCRIPT = {name: BENCHMARKS / f"bench_{name}.py" for name in NAMES}
 TIMEOUT_S = 280.0  # a hung benchmark, not a slow one: under pytest's own 300 s; the slowest alone took 72 s at load 47
 FIGURE_KEYS = {"unit", "median", "min", "max", "samples"}
@@ -89,7 +89,7 @@ def test_tiny_benchmark_writes_its_json(tiny_results, name: str) -> None:
 def test_tiny_results_carry_what_each_benchmark_is_for(tiny_results) -> None:
     """The figures the issue asks for are there: the reference's agreement and the speed-up, cost against N
     with its fit, product and floor per tick, missed updates, jitter, the clock's waits and the memory per
-    process."""
+    process; and a sample's receive cost both ways."""
     out, _ = tiny_results
     rows = {name: json.loads((out / f"{name}.json").read_text()) for name in NAMES}
     memory = rows["inmemory"]
@@ -103,6 +103,7 @@ def test_tiny_results_carry_what_each_benchmark_is_for(tiny_results) -> None:
     assert {"missed_state_updates", "jitter_p99_worst_vehicle", "ticks_waited_for_commands", "clock_slip"} <= timing
     assert {"usv_rss", "uav_rss", "physics_rss"} <= timing
     assert any("beside" in r["label"] for r in realtime)
+    assert {"callback", "channel"} <= {r["label"] for r in rows["receive"]["rows"]}
 
 
 def test_report_reads_every_result_and_plots(tiny_results, tmp_path: Path) -> None:
