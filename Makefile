@@ -4,6 +4,11 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+# The project's own modules, byte-compiled before each command: where PYTHONDONTWRITEBYTECODE is set (as on
+# this machine, CI included) no process writes them, and each process of a fleet compiled every module it
+# imported at its start (a 0.1 s Case 1 `fleet up`: 0.85x the CPU with them, measured). Only files changed
+# since the last run are compiled again. (The Docker image needs none of this: pip compiles what it installs.)
+BYTECODE := $(PY) -m compileall -q comms fleet gcs scenario sim vehicles  # 0.4 s from nothing here
 
 .PHONY: demo test bench clean
 
@@ -14,16 +19,19 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
+	$(BYTECODE)
 	$(VENV)/bin/fleet up scenarios/case1.toml --out runs/demo-case1
 
 # One worker per core (pytest-xdist), each test handed out as a worker frees up: most of the suite is
 # fleets of processes and real-time runs that leave a core idle for much of their wall time.
 test: $(STAMP)
+	$(BYTECODE)
 	$(PY) -m pytest --numprocesses auto --dist worksteal
 
 # Every benchmark, each writing runs/bench/NAME.json; then every table and runs/bench/scaling.png
 # (docs/performance.md).
 bench: $(STAMP)
+	$(BYTECODE)
 	$(PY) benchmarks/bench_inmemory.py
 	$(PY) benchmarks/bench_distributed.py
 	$(PY) benchmarks/bench_cpu_split.py
@@ -31,6 +39,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_links.py
 	$(PY) benchmarks/bench_framing.py
 	$(PY) benchmarks/bench_signing.py
+	$(PY) benchmarks/bench_receive.py
 	$(PY) benchmarks/bench_scenario_load.py
 	$(PY) benchmarks/report.py
 
