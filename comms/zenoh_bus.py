@@ -120,6 +120,7 @@ class ZenohSubscription(Generic[M]):
         self._decode = decode
         self._cond = threading.Condition(threading.Lock())
         self._queue: deque[M] = deque()
+        self._waiting: list[Callable[[Sequence[M]], bool]] = []  # the predicates of the threads in wait()
         self._closed = False
         self._subscriber: Any = None  # zenoh.Subscriber, set by ZenohBus.subscribe
 
@@ -142,21 +143,29 @@ class ZenohSubscription(Generic[M]):
 
         ``pending`` is the sequence of messages the next drain would return,
         oldest first; the predicate is called at once and again after each
-        arrival, with the subscription's lock held, so it must be quick, must
-        not keep or modify the sequence and must not call back into this
+        arrival, with the subscription's lock held, on zenoh's callback
+        thread, which wakes the waiting thread only once it holds (a waiter
+        for a batch of frames is not woken by each one); so it must be quick,
+        must not keep or modify the sequence and must not call back into this
         subscription. Nothing is consumed: drain afterwards. Returns True as
         soon as the predicate holds, False at the timeout or when the
         subscription is closed while the predicate is still false.
         """
         deadline = time.monotonic() + max(0.0, timeout_s)
         with self._cond:
-            while True:
-                if predicate(self._queue):
-                    return True
-                remaining = deadline - time.monotonic()
-                if self._closed or remaining <= 0.0:
-                    return False
-                self._cond.wait(remaining)
+            if predicate(self._queue):
+                return True
+            self._waiting.append(predicate)
+            try:
+                while True:
+                    remaining = deadline - time.monotonic()
+                    if self._closed or remaining <= 0.0:
+                        return False
+                    self._cond.wait(remaining)
+                    if predicate(self._queue):
+                        return True
+            finally:
+                self._waiting.remove(predicate)
 
     def wait_for_count(self, count: int, timeout_s: float) -> bool:
         """:meth:`wait` until at least ``count`` messages are pending."""
@@ -210,9 +219,21 @@ class ZenohSubscription(Generic[M]):
                 if self._closed:
                     return
                 self._queue.append(message)
-                self._cond.notify_all()
+                if self._waiting and self._completes_a_wait():
+                    self._cond.notify_all()
         except Exception:  # never let an exception escape into zenoh's thread
             log.exception("subscription %s: error in the receive callback", self.key_expr)
+
+    def _completes_a_wait(self) -> bool:
+        """Whether a waiting thread's predicate holds now (called with the lock held); one that raises counts
+        as holding, so its thread evaluates it again and gets the error itself."""
+        for predicate in self._waiting:
+            try:
+                if predicate(self._queue):
+                    return True
+            except Exception:
+                return True
+        return False
 
     def _on_drop(self) -> None:
         """Zenoh dropped the callback (undeclared, or the session closed): wake every waiter."""

@@ -98,31 +98,33 @@ class FrameLog:
         recorded; None, the payload recorded as refused, when the decode refuses it."""
         return self.take_all([(key, payload)])[0]
 
-    def take_all(self, payloads: Sequence[tuple[str, bytes]]) -> list[Any]:
+    def take_all(self, payloads: Sequence[tuple[str, bytes]], arrived_unix_s: Sequence[float] | None = None
+                 ) -> list[Any]:
         """:meth:`take` of each ``(key, payload)``, oldest first; their accepted frames go into the tlog in
-        one write."""
-        accepted: list[bytes] = []
+        one write, each stamped with its payload's ``arrived_unix_s`` (default: now, all alike)."""
+        accepted: list[tuple[float, bytes]] = []
         messages = []
-        for key, payload in payloads:
+        now_s = self._clock_s() if arrived_unix_s is None else 0.0
+        for i, (key, payload) in enumerate(payloads):
             try:
                 messages.append(self.wire.decode_verified(payload, key))
             except CodecError as exc:
                 self.refused(key, payload, refusal_reason(exc), str(exc))
                 messages.append(None)
                 continue
-            self._count(payload, accepted)
+            self._count(payload, now_s if arrived_unix_s is None else arrived_unix_s[i], accepted)
         if self.tlog is not None:
-            self.tlog.write_many(accepted)
+            self.tlog.write_stamped(accepted)
         return messages
 
-    def _count(self, payload: bytes, accepted: list[bytes]) -> None:
+    def _count(self, payload: bytes, arrived_unix_s: float, accepted: list[tuple[float, bytes]]) -> None:
         """A payload that passed ``FleetWire.decode``: its frames counted per source (read off their headers:
         the decode checked every frame, none is parsed twice) and added to ``accepted``."""
         for frame in frames_by_length(payload):
             source = (frame[SYSID_OFFSET], frame[COMPID_OFFSET])
             self.sequences.add(*source, frame[SEQUENCE_OFFSET])
             self.bytes[source] += len(frame)
-            accepted.append(frame)
+            accepted.append((arrived_unix_s, frame))
 
     def refused(self, key: str, payload: bytes, reason: str, detail: str) -> None:
         """A payload ``FleetWire.decode`` refused on ``key``: counted under ``reason``, recorded while that

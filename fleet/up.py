@@ -56,7 +56,11 @@ from gcs.tlog import TlogWriter
 
 PHYSICS = "physics"
 GRACE_S = 3.0
-CHILD_CHECK_S = 0.05  # how often the launcher looks for ended children (the loop wakes several times a tick)
+CHILD_CHECK_S = 0.05  # how often the launcher looks for ended children (at most: when the loop wakes)
+# The launcher records frames in batches: it wakes when RECORD_BATCH_FRAMES are pending (1-2 ticks of Case 1,
+# whose tick brings about 21) or RECORD_WAIT_S has passed, not at every frame; nothing waits for its recording
+RECORD_BATCH_FRAMES = 32
+RECORD_WAIT_S = 0.2
 RESTART_BACKOFF_S = 1.0  # a killed child is started again this long after the launcher saw it end (past outages.SETTLE_S)
 REALTIME_TELEMETRY_WAIT_TICKS = 50
 log = logging.getLogger(__name__)
@@ -133,7 +137,7 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
     verify = frames.verifier()
     # each frame with its arrival (wall) time, taken in zenoh's callback: a launcher that falls behind a loaded
     # machine's fleet still times the silences (fleet/silences.py) by when frames came, not when it read them
-    raw_bus = ZenohBus(session, bytes, lambda raw, key: (*verify(raw, key), time.monotonic()),
+    raw_bus = ZenohBus(session, bytes, lambda raw, key: (*verify(raw, key), time.monotonic(), time.time()),
                        rejected=(RejectedMessage,))
     children = [Child(p.name, [sys.executable, "-m", *p.argv]) for p in share.here]
     physics = next(c for c in children if c.name == PHYSICS)
@@ -163,17 +167,18 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
         problems: list[str] = []
         told: set[str] = set()  # viewers whose early end was said
 
-        def take(drained: list[tuple[str, bytes, float]]) -> None:
+        def take(drained: list[tuple[str, bytes, float, float]]) -> None:
             """Through the launcher's checks into the tlog, and what the recorder, the outage and silence logs
             and the fence history need, to them."""
-            messages = frames.take_all([(key, payload) for key, payload, _ in drained])  # None: refused
-            for (key, _, arrived_s), message in zip(drained, messages):
+            messages = frames.take_all([(key, payload) for key, payload, _, _ in drained],  # None: refused
+                                       [arrived_unix_s for *_, arrived_unix_s in drained])
+            for (key, _, arrived_s, _), message in zip(drained, messages):
                 stream = key.rsplit("/", 1)[-1]
                 if message is None or stream not in (keys.STATE, keys.TELEMETRY, keys.FENCE, keys.LEADER):
                     continue
                 if stream in (keys.TELEMETRY, keys.LEADER):
                     sender = GCS_SYSID if stream == keys.LEADER else message.sysid
-                    outages.heard(sender, message.time_s, time.monotonic())
+                    outages.heard(sender, message.time_s, arrived_s)
                     silences.heard(sender, message.time_s, arrived_s)
                 if stream == keys.LEADER:
                     continue
@@ -186,7 +191,7 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
         next_check_s = started
         try:
             while collator.next_tick <= last_tick and not stop.is_set():
-                raw.wait(lambda pending: len(pending) > 0, 0.2)
+                raw.wait(lambda pending: len(pending) >= RECORD_BATCH_FRAMES, RECORD_WAIT_S)
                 take(raw.drain())
                 for tick, msgs in collator.ready():
                     recorder.sample(tick * scenario.time.control_period_s, msgs)
@@ -228,7 +233,9 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
         logs.collect(children + helpers)
         signal.signal(signal.SIGINT, previous[signal.SIGINT])
         signal.signal(signal.SIGTERM, previous[signal.SIGTERM])
-        frames.take_all([(key, payload) for key, payload, _ in raw.drain()])
+        last = raw.drain()
+        frames.take_all([(key, payload) for key, payload, _, _ in last],
+                        [arrived_unix_s for *_, arrived_unix_s in last])
         frames.close()
         if tlog is not None:
             tlog.close()

@@ -4,10 +4,10 @@ Each record is the wall-clock time in microseconds since the Unix epoch as a
 big-endian uint64, followed by the raw frame; pymavlink's ``mavutil`` and
 ``mavlogdump.py`` read it.
 
-The records of one :meth:`TlogWriter.write_many` (what the launcher read in
-one wake-up) go to the OS in one ``write`` (flushed, not fsynced), so a
-recorder killed with SIGKILL leaves every record it had written, each one
-whole (tests/test_faults.py); what the kill loses is what had not reached
+The records of one :meth:`TlogWriter.write_stamped` (what the launcher read
+in one wake-up, each frame stamped when it arrived) go to the OS in one
+``write`` (flushed, not fsynced), so a recorder killed with SIGKILL leaves
+every record it had written, each one whole (tests/test_faults.py); what the kill loses is what had not reached
 ``write`` yet. A power failure may lose what the OS had not yet put on disk.
 """
 
@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import struct
 import threading
-import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
@@ -31,15 +30,15 @@ class TlogWriter:
         self._lock = threading.Lock()
         self.frames = 0
 
-    def write_many(self, frames: Sequence[bytes], wall_time_s: float | None = None) -> None:
-        """``frames``, each a record stamped ``wall_time_s`` (default: now), in one write."""
-        if not frames:
+    def write_stamped(self, records: Sequence[tuple[float, bytes]]) -> None:
+        """``(wall_time_s, frame)`` records, each stamped with its own time (when it arrived), in one write."""
+        if not records:
             return
-        stamp = _STAMP.pack(int((time.time() if wall_time_s is None else wall_time_s) * 1e6))
+        data = b"".join(_STAMP.pack(int(wall_time_s * 1e6)) + frame for wall_time_s, frame in records)
         with self._lock:
-            self._file.write(stamp + stamp.join(frames))
+            self._file.write(data)
             self._file.flush()
-            self.frames += len(frames)
+            self.frames += len(records)
 
     def close(self) -> None:
         with self._lock:

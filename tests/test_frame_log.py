@@ -15,6 +15,7 @@ from comms.wire import RECORDER_SYSID, FleetWire
 from fleet import frame_log
 from fleet.frame_log import REFUSED_FILE_NAME, FrameLog
 from gcs.tlog import TlogWriter
+from gcs.tlog import records as tlog_records
 
 KINDS = {1: "uav", 2: "usv"}
 FLEET = "log"
@@ -137,3 +138,18 @@ def test_a_batch_goes_into_the_tlog_in_order_each_frame_its_own_record_refused_o
     while (msg := read.recv_match(type="HIL_ACTUATOR_CONTROLS")) is not None:
         frames.append(msg.controls[0])
     assert frames == [0.0, 1.0, 2.0]
+
+
+def test_a_batch_given_arrival_times_stamps_each_frame_with_its_own(tmp_path):
+    """The launcher reads a batch of frames at one wake-up, up to RECORD_WAIT_S after the first arrived: each
+    record carries the wall time its payload arrived (to the microsecond), not the time of the write."""
+    tlog = TlogWriter(tmp_path / "fleet.tlog")
+    log = FrameLog(FleetWire(RECORDER_SYSID, KINDS, KEY), tlog, tmp_path / REFUSED_FILE_NAME)
+    vehicle = FleetWire(2, KINDS, KEY)
+    batch = [(actuator_key(), vehicle.encode(ActuatorCommand(2, 0.01 * i, (float(i), 0.0)))) for i in range(3)]
+    arrived = [1_700_000_000.25, 1_700_000_000.5, 1_700_000_000.125]
+    log.take_all(batch, arrived)
+    log.close()
+    tlog.close()
+    stamps = [stamp_s for _, stamp_s, _ in tlog_records((tmp_path / "fleet.tlog").read_bytes())]
+    assert stamps == pytest.approx(arrived, abs=1e-6)

@@ -358,6 +358,38 @@ def test_wait_returns_false_at_the_timeout(net):
     assert not sub.wait_for_count(1, 0.0)
 
 
+def test_a_waiter_for_a_batch_is_woken_once_it_is_complete_not_by_each_message(net):
+    """The predicate is evaluated as each message arrives, on zenoh's callback thread, and the waiting thread
+    is woken once it holds: a wait for 20 messages, sent one by one, calls its predicate on the waiting thread
+    twice (on entry and on the wake-up), not once for each, and returns with all 20 pending."""
+    a, b = net.peer_pair()
+    sub = b.subscribe("test/batch")
+    assert a.wait_for_subscribers("test/batch", WAIT_S)
+    waiter = threading.get_ident()
+    calls_on_waiter = 0
+
+    def twenty(pending) -> bool:
+        nonlocal calls_on_waiter
+        calls_on_waiter += threading.get_ident() == waiter
+        return len(pending) >= 20
+
+    observer = b.subscribe("test/batch")  # the sender sends the next message once this one has heard the last
+
+    def send_one_by_one() -> None:
+        for i, note in enumerate(notes("a", range(20))):
+            a.publish("test/batch", note)
+            observer.wait_for_count(i + 1, WAIT_S)
+
+    sender = threading.Thread(target=send_one_by_one)
+    sender.start()
+    try:
+        assert sub.wait(twenty, WAIT_S)
+    finally:
+        sender.join(WAIT_S)
+    assert calls_on_waiter <= 2
+    assert sub.drain() == notes("a", range(20))
+
+
 def test_wait_returns_false_when_the_subscription_is_closed(net):
     a, b = net.peer_pair()
     sub = b.subscribe("test/never")
