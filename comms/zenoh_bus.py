@@ -14,9 +14,10 @@ and they are counted apart.
 
 Threading: zenoh runs subscription callbacks on its own threads. A callback
 decodes the payload and appends the message to the subscription's queue under
-a :class:`threading.Condition`, which it notifies, so a lockstep process can
-block in :meth:`ZenohSubscription.wait` until, say, every command of tick k
-has arrived, without polling. ``publish`` may be called from any thread.
+a :class:`threading.Condition`, which it notifies once a waiter's predicate
+holds, so a lockstep process can block in :meth:`ZenohSubscription.wait`
+until, say, every command of tick k has arrived, without polling and without
+waking at each one. ``publish`` may be called from any thread.
 zenoh-python hands each sample to a Python thread of its subscription (its
 default): decoding on zenoh's own receiving thread (``indirect=False``, marked
 unstable) measured 5-8 % faster per lockstep tick within the noise, and would
