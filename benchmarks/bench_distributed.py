@@ -13,7 +13,13 @@ bare zenoh and pymavlink, no control math, the same number of ticks. Floor
 and product run in turn, each size and signing (MAVLink 2 signing on and off,
 both with a throwaway key) once a round, ``--repeats`` rounds; the ratio
 product / floor is taken pair by pair. Wall time per tick is what lockstep
-costs; the machine's load is in every row. Writes runs/bench/distributed.json.
+costs; the machine's load is in every row. Beside it, the frames a tick
+brings into the processes: the product's from its run's counters (what the
+physics and the vehicles received, and the launcher recorded; the GCS's few
+left out), the floor's by construction (a state to each echo, a command
+from each); and the wall time per tick over those frames, product over floor,
+which says whether the product pays more per frame or sends more frames.
+Writes runs/bench/distributed.json.
 """
 
 from __future__ import annotations
@@ -82,8 +88,16 @@ def product_run(scenario: Path, duration_s: float, signing: bool, scratch: Path)
     out = Path(tempfile.mkdtemp(dir=scratch))
     result = run_distributed(scenario, RunOptions(fleet_id=f"bench{os.getpid()}", signing=signing), duration_s, out)
     m = result.metrics
-    return {"per_tick_s": m["wall_time_s"] / round(duration_s / DT_S), "verdict": m["verdict"],
+    ticks = round(duration_s / DT_S)
+    received = (sum(r["transport"]["messages_received"] for r in m["vehicles"].values())
+                + m["physics_transport"]["messages_received"] + m["tlog_frames"])
+    return {"per_tick_s": m["wall_time_s"] / ticks, "frames_per_tick": received / ticks, "verdict": m["verdict"],
             "deadline_misses": m["lockstep_deadline_misses"], "complete": m["status"]["complete"]}
+
+
+def floor_frames_per_tick(vehicles: int) -> int:
+    """The floor's frames a tick: a state into each echo, a command from each into the clock."""
+    return 2 * vehicles
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -137,6 +151,11 @@ def main(argv: list[str] | None = None) -> int:
                               "floor_ms_per_tick": figure([1e3 * x for x in f], "ms"),
                               "product_over_floor": figure([x / y for x, y in zip(per_tick, f)], "x"),
                               "product_realtime_factor": figure([DT_S / x for x in per_tick], "x"),
+                              "product_frames_per_tick": figure([r["frames_per_tick"] for r in p], "frames"),
+                              "floor_frames_per_tick": figure([floor_frames_per_tick(n)] * len(f), "frames"),
+                              "product_over_floor_per_frame": figure(
+                                  [(r["per_tick_s"] / r["frames_per_tick"]) / (y / floor_frames_per_tick(n))
+                                   for r, y in zip(p, f)], "x"),
                           }, notes, loads[(label, signing)])
     for signing in signings:
         points = [(n, statistics.median(r["per_tick_s"] for r in products[(label, signing)]),

@@ -88,7 +88,7 @@ def test_tiny_benchmark_writes_its_json(tiny_results, name: str) -> None:
 
 def test_tiny_results_carry_what_each_benchmark_is_for(tiny_results) -> None:
     """The figures the issue asks for are there: the reference's agreement and the speed-up, cost against N
-    with its fit, product and floor per tick, missed updates, jitter, the clock's waits and the memory per
+    with its fit, product and floor per tick and the frames a tick brings, missed updates, jitter, the clock's waits and the memory per
     process; and a sample's receive cost both ways."""
     out, _ = tiny_results
     rows = {name: json.loads((out / f"{name}.json").read_text()) for name in NAMES}
@@ -98,6 +98,12 @@ def test_tiny_results_carry_what_each_benchmark_is_for(tiny_results) -> None:
     assert memory["fits"] and {"exponent", "models", "best_model", "n_log_n_exponent"} <= set(memory["fits"][0])
     distributed = {f for r in rows["distributed"]["rows"] for f in r["figures"]}
     assert {"product_ms_per_tick", "floor_ms_per_tick", "product_over_floor"} <= distributed
+    frames = [r["figures"] for r in rows["distributed"]["rows"]]
+    # the floor's frames by construction, 2 a vehicle; the product's more (telemetry, broadcasts, the recording)
+    assert all(f["floor_frames_per_tick"]["median"] == 2 * r["params"]["vehicles"]
+               for f, r in zip(frames, rows["distributed"]["rows"]))
+    assert all(f["product_frames_per_tick"]["median"] > f["floor_frames_per_tick"]["median"] for f in frames)
+    assert all(f["product_over_floor_per_frame"]["median"] > 0 for f in frames)
     realtime = rows["realtime"]["rows"]
     timing = {f for r in realtime for f in r["figures"]}
     assert {"missed_state_updates", "jitter_p99_worst_vehicle", "ticks_waited_for_commands", "clock_slip"} <= timing
