@@ -7,8 +7,10 @@ big-endian uint64, followed by the raw frame; pymavlink's ``mavutil`` and
 The records of one :meth:`TlogWriter.write_stamped` (what the launcher read
 in one wake-up, each frame stamped when it arrived) go to the OS in one
 ``write`` (flushed, not fsynced), so a recorder killed with SIGKILL leaves
-every record it had written, each one whole (tests/test_faults.py); what the kill loses is what had not reached
-``write`` yet. A power failure may lose what the OS had not yet put on disk.
+every record it had written, each one whole (tests/test_faults.py); what the
+kill loses is what had not reached ``write`` yet (the launcher writes a batch
+at least every 0.2 s: fleet.up.RECORD_WAIT_S). A power failure may lose what
+the OS had not yet put on disk.
 """
 
 from __future__ import annotations
