@@ -200,29 +200,35 @@ def cmd_up(args: argparse.Namespace) -> int:
         signing = fleet_key(args.signing, out, args.signing_key_file)
     except SigningConfigError as exc:
         raise FleetError(str(exc)) from None
-    if args.processes is None:
-        print(f"fleet {fleet_id}: starting physics, {len(scenario.vehicles)} vehicles and the GCS", file=sys.stderr)
-    else:
-        print(f"fleet {fleet_id}: starting {', '.join(args.processes)} here; the others on other hosts",
-              file=sys.stderr)
-    client_folder = args.credentials if args.credentials is not None else out / RUN_FOLDER_NAME
-    credentials = (f" --config {client_folder / client_file_name(GCS_STATUS)}"
-                   if args.access_control or args.credentials is not None else "")
-    print(f"fleet {fleet_id}: router on {args.listen}" + (f", a spoke of {', '.join(args.connect)}" if args.connect
-                                                          else "")
-          + f"; e.g. gcs status {args.scenario} --fleet-id {fleet_id} --mode client --connect {args.listen}"
-          + credentials, file=sys.stderr)
-    print(f"fleet {fleet_id}: {signing.describe()}", file=sys.stderr)
     bridge = _bridge_flags(args)
-    if bridge is not None:
-        print(f"fleet {fleet_id}: bridge to ground stations: {' '.join(bridge) or 'udp:127.0.0.1:14550'} "
-              "(docs/bridge.md)", file=sys.stderr)
+
+    def announce() -> None:
+        """What starts and where the fleet can be reached, once its router is open."""
+        if args.processes is None:
+            print(f"fleet {fleet_id}: starting physics, {len(scenario.vehicles)} vehicles and the GCS",
+                  file=sys.stderr)
+        else:
+            print(f"fleet {fleet_id}: starting {', '.join(args.processes)} here; the others on other hosts",
+                  file=sys.stderr)
+        client_folder = args.credentials if args.credentials is not None else out / RUN_FOLDER_NAME
+        credentials = (f" --config {client_folder / client_file_name(GCS_STATUS)}"
+                       if args.access_control or args.credentials is not None else "")
+        print(f"fleet {fleet_id}: router on {args.listen}" + (f", a spoke of {', '.join(args.connect)}"
+                                                              if args.connect else "")
+              + f"; e.g. gcs status {args.scenario} --fleet-id {fleet_id} --mode client --connect {args.listen}"
+              + credentials, file=sys.stderr)
+        print(f"fleet {fleet_id}: {signing.describe()}", file=sys.stderr)
+        if bridge is not None:
+            print(f"fleet {fleet_id}: bridge to ground stations: {' '.join(bridge) or 'udp:127.0.0.1:14550'} "
+                  "(docs/bridge.md)", file=sys.stderr)
+
     common = dict(realtime=args.realtime, speed=args.speed, endpoint=args.listen, signing=signing,
                   access_control=args.access_control, restart_killed=args.restart_killed, connect=args.connect,
                   credentials=args.credentials, deadline_ms=args.deadline_ms)
     if args.processes is not None and "physics" not in args.processes:
         from fleet.remote_host import HOST_REPORT, run_processes
 
+        announce()
         report = run_processes(args.scenario, options, args.processes, duration_s=args.duration, out_dir=out,
                                **common)
         for name, status in report["processes"].items():
@@ -231,7 +237,7 @@ def cmd_up(args: argparse.Namespace) -> int:
                                                     if report["problems"] else ""))
         return 130 if report["interrupted"] else EXIT_CODES["incomplete"] if report["problems"] else 0
     result = run_distributed(args.scenario, options, args.duration, out, processes=args.processes, view=args.view,
-                             bridge=bridge, **common)
+                             bridge=bridge, announce=announce, **common)
     _write_run_folder(args, out, scenario, result)
     print(f"tlog:       {out / 'fleet.tlog'} ({result.metrics['tlog_frames']} frames)")
     return exit_code(result)

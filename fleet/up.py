@@ -21,7 +21,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -77,7 +77,7 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
                     restart_killed: int = 0, view: str | None = None,
                     bridge: Sequence[str] | None = None, processes: Sequence[str] | None = None,
                     connect: Sequence[str] = (), credentials: Path | None = None,
-                    deadline_ms: float | None = None) -> RunResult:
+                    deadline_ms: float | None = None, announce: Callable[[], None] | None = None) -> RunResult:
     """Run the scenario as a fleet of processes; return the same result as ``run_in_memory``.
 
     The router listens on ``endpoint`` (default: a free loopback port), where
@@ -96,18 +96,21 @@ def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float 
     other hosts' launchers and waited for as the physics waits for any; ``connect`` makes this
     launcher's router a spoke of the hub router there; ``credentials`` is the folder of access-control
     files every host shares (implies ``access_control``). ``deadline_ms`` is the lockstep deadline of the
-    physics (the vehicles get half of it; default: the processes' own, 1000 ms)."""
+    physics (the vehicles get half of it; default: the processes' own, 1000 ms). ``announce`` is called once
+    the router is open, before any child starts (the command line says there where the fleet can be reached:
+    a router that cannot open is one error line, with nothing said before it)."""
     with signing if signing is not None else fleet_key(options.signing, out_dir) as run_key:
         return _run_fleet(scenario_path, options, duration_s, out_dir, realtime, speed, timeout_s, endpoint, run_key,
                           access_control, restart_killed, view, bridge, processes, connect, credentials,
-                          deadline_ms)
+                          deadline_ms, announce)
 
 
 def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | None, out_dir: Path | None,
                realtime: bool, speed: float, timeout_s: float, endpoint: str | None, signing: FleetKey,
                access_control: bool, restart_killed: int, view: str | None,
                bridge: Sequence[str] | None, processes: Sequence[str] | None,
-               connect: Sequence[str], credentials: Path | None, deadline_ms: float | None) -> RunResult:
+               connect: Sequence[str], credentials: Path | None, deadline_ms: float | None,
+               announce: Callable[[], None] | None) -> RunResult:
     scenario = settings_scenario(load_scenario(scenario_path), options.links)
     duration_s = scenario.time.duration_s if duration_s is None else duration_s
     endpoint = endpoint or f"tcp/127.0.0.1:{free_port()}"
@@ -132,6 +135,8 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
         hint = (f"; another fleet or Zenoh router is listening there: give this one --listen with a free port, e.g. "
                 f"--listen tcp/127.0.0.1:{free_port()}" if "Address already in use" in reason else "")
         raise FleetError(f"cannot open the fleet's router on {endpoint}: {reason}{hint}") from None
+    if announce is not None:
+        announce()
     tlog = TlogWriter(out_dir / "fleet.tlog") if out_dir is not None else None
     frames = FrameLog(wire, tlog, out_dir / REFUSED_FILE_NAME if out_dir is not None else None)
     verify = frames.verifier()

@@ -373,8 +373,9 @@ def test_bad_arguments_files_and_names_give_one_line_and_exit_2(tmp_path):
 
 def test_fleet_up_on_a_port_another_fleet_holds_says_so_and_keeps_the_run_folder(tmp_path):
     """A second fleet started on the first's port (`fleet up`'s default, 7447, when one already runs): exit 2,
-    no traceback, its last line names the port in use and offers a free one for --listen; a run folder already
-    at --out is left as it was (nothing in it overwritten or removed)."""
+    no traceback, no line saying what starts or where its router is, its last line names the port in use and
+    offers a free one for --listen; a run folder already at --out is left as it was (nothing in it overwritten
+    or removed)."""
     out = tmp_path / "out"
     out.mkdir()
     earlier = {"metrics.json": b'{"verdict": "ok"}', "fleet.tlog": b"\x00" * 64}
@@ -389,7 +390,9 @@ def test_fleet_up_on_a_port_another_fleet_holds_says_so_and_keeps_the_run_folder
                               cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert done.returncode == 2, done.stderr
     assert "Traceback" not in done.stderr
-    last = done.stderr.strip().splitlines()[-1]
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1, lines  # nothing said before of a fleet that never ran
+    last = lines[-1]
     assert f"127.0.0.1:{port}" in last and "Address already in use" in last, last
     assert "--listen tcp/127.0.0.1:" in last.split("e.g.")[-1], last
     assert sorted(p.name for p in out.iterdir()) == sorted(earlier)
