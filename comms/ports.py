@@ -1,4 +1,5 @@
-"""A free TCP port on the loopback, for a listener to be started soon after (a router, a bridge, a viewer).
+"""A free port on the loopback, TCP and UDP alike, for a listener to be started soon after (a router, a
+bridge's TCP or UDP end, a viewer).
 
 Drawn at random from below the kernel's ephemeral range, not by binding port
 0: a port the kernel handed out for a port-0 bind and took back is among the
@@ -32,16 +33,18 @@ def ephemeral_low() -> int:
 
 
 def _bindable(port: int) -> bool:
-    with socket.socket() as s:
-        try:
-            s.bind(("127.0.0.1", port))
-        except OSError:
-            return False
+    """Whether a TCP and a UDP socket can both bind ``port`` on 127.0.0.1 now."""
+    for kind in (socket.SOCK_STREAM, socket.SOCK_DGRAM):
+        with socket.socket(socket.AF_INET, kind) as s:
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError:
+                return False
     return True
 
 
 def free_port() -> int:
-    """A TCP port nothing listens on or is bound to on 127.0.0.1 now."""
+    """A port nothing listens on or is bound to on 127.0.0.1 now, over TCP or UDP."""
     low = ephemeral_low()
     if low - PORT_FLOOR >= 1000:
         for _ in range(DRAWS):

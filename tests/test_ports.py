@@ -1,4 +1,5 @@
-"""comms.ports.free_port: a port below the kernel's ephemeral range, bindable now, different from call to call."""
+"""comms.ports.free_port: a port below the kernel's ephemeral range, bindable now over TCP and UDP, different
+from call to call."""
 
 from __future__ import annotations
 
@@ -36,3 +37,15 @@ def test_a_port_taken_is_drawn_again_and_without_room_the_kernel_chooses(monkeyp
     assert port >= kernel_low  # the kernel's own choice, from its ephemeral range
     with socket.create_server(("127.0.0.1", port)):
         pass
+
+
+def test_a_port_a_udp_socket_holds_is_not_handed_out(monkeypatch):
+    """The bridge's tests take UDP ports from it too: a port bound over UDP only is as taken as a TCP one."""
+    candidate = next(p for p in range(24456, 25456) if ports._bindable(p))
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as held:
+        held.bind(("127.0.0.1", 0))
+        busy = held.getsockname()[1]
+        draws = iter([busy, candidate])
+        monkeypatch.setattr(ports._draw, "randrange", lambda lo, hi: next(draws))
+        monkeypatch.setattr(ports, "ephemeral_low", lambda: 60000)
+        assert free_port() == candidate
