@@ -70,6 +70,13 @@ def physics_done(physics: Child) -> bool:
     return physics.process is not None and physics.process.poll() is not None
 
 
+def _checked_into_tlog(frames: FrameLog, drained: list[tuple[str, bytes, float, float]]) -> list:
+    """What the launcher's raw bus drained, ``(key, payload, arrival monotonic s, arrival Unix s)``, through
+    :meth:`FrameLog.take_all`: each accepted frame into the tlog stamped with its arrival; the messages."""
+    return frames.take_all([(key, payload) for key, payload, _, _ in drained],
+                           [arrived_unix_s for *_, arrived_unix_s in drained])
+
+
 def run_distributed(scenario_path: Path, options: RunOptions, duration_s: float | None = None,
                     out_dir: Path | None = None, realtime: bool = False, speed: float = 1.0,
                     timeout_s: float = 600.0, endpoint: str | None = None,
@@ -175,8 +182,7 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
         def take(drained: list[tuple[str, bytes, float, float]]) -> None:
             """Through the launcher's checks into the tlog, and what the recorder, the outage and silence logs
             and the fence history need, to them."""
-            messages = frames.take_all([(key, payload) for key, payload, _, _ in drained],  # None: refused
-                                       [arrived_unix_s for *_, arrived_unix_s in drained])
+            messages = _checked_into_tlog(frames, drained)  # None: refused
             for (key, _, arrived_s, _), message in zip(drained, messages):
                 stream = key.rsplit("/", 1)[-1]
                 if message is None or stream not in (keys.STATE, keys.TELEMETRY, keys.FENCE, keys.LEADER):
@@ -238,9 +244,7 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
         logs.collect(children + helpers)
         signal.signal(signal.SIGINT, previous[signal.SIGINT])
         signal.signal(signal.SIGTERM, previous[signal.SIGTERM])
-        last = raw.drain()
-        frames.take_all([(key, payload) for key, payload, _, _ in last],
-                        [arrived_unix_s for *_, arrived_unix_s in last])
+        _checked_into_tlog(frames, raw.drain())
         frames.close()
         if tlog is not None:
             tlog.close()
