@@ -173,7 +173,7 @@ class FormationGuidance:
             zy += nb.weight * (p[1] - pos[1] - dy_d)
             degree += nb.weight
         a0 = role.leader_weight if leader is not None else 0.0
-        if a0 > 0.0:
+        if a0 > 0.0 and leader is not None:
             hx, hy = self.offsets.world(role.offset_m[0], role.offset_m[1]) if turns else role.offset_m
             zx += a0 * (p[0] - leader.position_m[0] - hx)
             zy += a0 * (p[1] - leader.position_m[1] - hy)
@@ -184,7 +184,7 @@ class FormationGuidance:
         if key != self._active:
             self.observer.reset((zx, zy))
             self._active = key
-        lead_vx, lead_vy = (leader.velocity_m_s if a0 > 0.0 else (0.0, 0.0))
+        lead_vx, lead_vy = (leader.velocity_m_s if a0 > 0.0 and leader is not None else (0.0, 0.0))
         drive = (degree * v[0] - a0 * lead_vx, degree * v[1] - a0 * lead_vy)
         rho_x, rho_y = self.observer.step((zx, zy), drive, dt_s)
         fx, fy = self._field(p)

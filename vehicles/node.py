@@ -13,6 +13,7 @@ link) is not used.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from comms import keys
 from comms.messages import (
@@ -69,7 +70,7 @@ class VehicleNode:
         self.state_stale = False
         self.hold_point: tuple[float, float] | None = None
         self.last_time_s: float | None = None
-        self.last_state: object | None = None
+        self.last_state: Any = None  # the newest state heard: a state_type (UsvStateMsg or UavStateMsg)
         self.broadcast_every = every_ticks(1.0 / setup.broadcast_period_s, setup.control_period_s)
         self.actuator_key = keys.vehicle_key(fleet_id, sysid, keys.ACTUATOR)
         self.position_key = keys.vehicle_key(fleet_id, sysid, keys.POSITION)
@@ -102,7 +103,7 @@ class VehicleNode:
     def step(self, inbox: list[Message], now_s: float | None = None) -> list[tuple[str, Message]]:
         """Act on the newest state heard; with ``now_s`` (the tick's sim time), act at ``now_s``
         even when this tick's state sample was lost, on the last one heard (a zero-order hold)."""
-        state = None
+        state: Any = None
         acks: list[tuple[str, Message]] = []
         for msg in inbox:
             if isinstance(msg, PositionBroadcast):
@@ -163,7 +164,7 @@ class VehicleNode:
         """:attr:`flown_mode` as the HEARTBEAT's custom_mode (comms.modes: ArduPilot's number)."""
         return custom_mode(self.kind, self.flown_mode)
 
-    def state_at(self, time_s: float) -> object:
+    def state_at(self, time_s: float) -> Any:
         """The last state heard, taken as the state at ``time_s`` (a zero-order hold; the UAV predicts)."""
         return self.last_state._replace(time_s=time_s)
 
@@ -235,7 +236,7 @@ class VehicleNode:
             (vx + ax * tau, vy + ay * tau),
         )
 
-    def control(self, state: object, dt_s: float) -> tuple[
+    def control(self, state: Any, dt_s: float) -> tuple[
         tuple[float, ...], tuple[float, float], tuple[float, float, float], tuple[float, float]
     ]:
         """(raw actuator command, velocity command, own controlled point, its horizontal velocity)."""

@@ -20,7 +20,7 @@ if TYPE_CHECKING:
 class RbfFeatures:
     def __init__(self, centres_per_input: int, input_span: tuple[float, ...], width: float) -> None:
         axes = [_grid(centres_per_input, span) for span in input_span]
-        self.centre_pairs: tuple[tuple[float, float], ...] = tuple(itertools.product(*axes))
+        self.centre_pairs: tuple[tuple[float, float], ...] = tuple((c0, c1) for c0, c1 in itertools.product(*axes))
         self.inv_width_sq = 1.0 / (width * width)
 
     @property

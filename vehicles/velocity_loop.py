@@ -7,6 +7,7 @@ from vehicles.rbf import RbfFeatures
 from vehicles.sliding_mode import AdaptiveQuantizedSlidingMode, BaselineSlidingMode, SlidingModeGains
 
 CONTROLLERS = ("proposed", "baseline")
+AxisController = AdaptiveQuantizedSlidingMode | BaselineSlidingMode
 
 
 class VelocityLoop:
@@ -21,6 +22,7 @@ class VelocityLoop:
     def reset(self) -> None:
         """Start the axes afresh (integrals, adaptive estimates), as after re-arming."""
         controller, gains, features = self._make
+        self.axes: tuple[AxisController, AxisController]
         if controller == "proposed":
             self.axes = (AdaptiveQuantizedSlidingMode(gains, features), AdaptiveQuantizedSlidingMode(gains, features))
         elif controller == "baseline":
