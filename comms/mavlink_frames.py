@@ -303,10 +303,12 @@ def _attitude(q: tuple) -> tuple[float, float, float, Mat3]:
 
 # Each _to_* returns (wire, source system of the frame, field values in wire order); each _from_*
 # takes those values, the frame's source system (a vehicle's own messages: its sysid) and decode's
-# sysid and state_type arguments (used by ODOMETRY only).
+# sysid and state_type arguments (used by ODOMETRY only). The _to_* and _carry_* take the message as
+# Any: compiled (comms/native.py), a read of a typed field checks the field's type, and a message may
+# carry its id as any integer type (numpy's too), as the interpreted codec has always taken.
 
 
-def _to_usv(source_system: int, m: UsvStateMsg) -> tuple[Wire, int, tuple]:
+def _to_usv(source_system: int, m: Any) -> tuple[Wire, int, tuple]:
     valid_id(m.sysid, "UsvStateMsg.sysid")  # not on the wire, but the receiver must be able to name it
     half = 0.5 * yaw_enu_to_ned(m.yaw_rad)
     return ODOMETRY, source_system, (
@@ -317,7 +319,7 @@ def _to_usv(source_system: int, m: UsvStateMsg) -> tuple[Wire, int, tuple]:
         *_COVARIANCES_UNKNOWN, _LOCAL_NED, _BODY_FRD, 0, mavlink2.MAV_ESTIMATOR_TYPE_UNKNOWN, 0)
 
 
-def _to_uav(source_system: int, m: UavStateMsg) -> tuple[Wire, int, tuple]:
+def _to_uav(source_system: int, m: Any) -> tuple[Wire, int, tuple]:
     valid_id(m.sysid, "UavStateMsg.sysid")
     x, y, z = m.position_m
     vx, vy, vz = m.velocity_m_s
@@ -351,7 +353,7 @@ def _from_odometry(v: tuple, src: int, sysid: Any, state_type: Any) -> Message:
                        attitude_rate_rad_s=euler_rates_enu_to_ned(*euler_rates_from_body_rates(roll, pitch, *v[11:14])))
 
 
-def _to_actuators(source_system: int, m: ActuatorCommand) -> tuple[Wire, int, tuple]:
+def _to_actuators(source_system: int, m: Any) -> tuple[Wire, int, tuple]:
     values = tuple(m.values)
     n = len(values)
     if n > MAX_ACTUATOR_CHANNELS:
@@ -367,7 +369,7 @@ def _from_actuators(v: tuple, src: int, sysid: Any, state_type: Any) -> Message:
     return ActuatorCommand(sysid=src, time_s=v[0] / 1e6, values=tuple(v[2:2 + n]))
 
 
-def _to_position(source_system: int, m: PositionBroadcast) -> tuple[Wire, int, tuple]:
+def _to_position(source_system: int, m: Any) -> tuple[Wire, int, tuple]:
     return LOCAL_POSITION_NED, valid_id(m.sysid, "PositionBroadcast.sysid"), (
         _msec(m.time_s), *enu_to_ned(m.x_m, m.y_m, m.z_m), m.vy_m_s, m.vx_m_s, _NAN)
 
@@ -378,7 +380,7 @@ def _from_position(v: tuple, src: int, sysid: Any, state_type: Any) -> Message:
                              vx_m_s=v[5], vy_m_s=v[4])
 
 
-def _to_setpoint(source_system: int, m: LeaderSetpoint) -> tuple[Wire, int, tuple]:
+def _to_setpoint(source_system: int, m: Any) -> tuple[Wire, int, tuple]:
     (px, py), (vx, vy), (ax, ay) = m.position_m, m.velocity_m_s, m.acceleration_m_s2
     return SET_POSITION_TARGET_LOCAL_NED, source_system, (
         _msec(m.time_s), py, px, 0.0, vy, vx, 0.0, ay, ax, 0.0, 0.0, 0.0,
@@ -395,7 +397,7 @@ def _from_setpoint(v: tuple, src: int, sysid: Any, state_type: Any) -> Message:
                           acceleration_m_s2=(v[8], v[7]))
 
 
-def _to_telemetry(source_system: int, m: ControllerTelemetry) -> tuple[Wire, int, tuple]:
+def _to_telemetry(source_system: int, m: Any) -> tuple[Wire, int, tuple]:
     raw, quantized = tuple(m.command_raw), tuple(m.command_quantized)
     vx, vy = m.velocity_command_m_s
     if len(raw) + len(quantized) > TELEMETRY_CAPACITY:
@@ -449,7 +451,7 @@ FROM_WIRE: dict[int, Any] = {
 _F32_STRUCTS: dict[int, struct.Struct] = {}
 
 
-def _f32(*values: float) -> tuple[float, ...]:
+def _f32(*values: Any) -> tuple[float, ...]:
     """``values`` rounded to float32 as a MAVLink float field carries them (OverflowError beyond its range)."""
     layout = _F32_STRUCTS.get(len(values))
     if layout is None:
@@ -457,7 +459,7 @@ def _f32(*values: float) -> tuple[float, ...]:
     return layout.unpack(layout.pack(*values))
 
 
-def _carry_usv(m: UsvStateMsg) -> UsvStateMsg:
+def _carry_usv(m: Any) -> UsvStateMsg:
     sysid = valid_id(m.sysid, "UsvStateMsg.sysid")
     half = 0.5 * yaw_enu_to_ned(m.yaw_rad)
     north, east, w, z, surge, right, yawspeed = _f32(m.y_m, m.x_m, math.cos(half), math.sin(half), m.surge_m_s,
@@ -466,7 +468,7 @@ def _carry_usv(m: UsvStateMsg) -> UsvStateMsg:
     return UsvStateMsg(sysid, _usec(m.time_s) / 1e6, east, north, yaw_ned_to_enu(yaw), surge, -right, -yawspeed)
 
 
-def _carry_uav(m: UavStateMsg) -> UavStateMsg:
+def _carry_uav(m: Any) -> UavStateMsg:
     sysid = valid_id(m.sysid, "UavStateMsg.sysid")
     x, y, z = m.position_m
     vx, vy, vz = m.velocity_m_s
@@ -477,12 +479,12 @@ def _carry_uav(m: UavStateMsg) -> UavStateMsg:
     time_s = _usec(m.time_s) / 1e6
     north, east, down, *carried = _f32(y, x, -z, *v_frd, *w_frd)
     return UavStateMsg(sysid, time_s, ned_to_enu(north, east, down),
-                       ned_to_enu(*rotate(r_ned_frd, tuple(carried[0:3]))),
+                       ned_to_enu(*rotate(r_ned_frd, (carried[0], carried[1], carried[2]))),
                        euler_ned_to_enu(roll, pitch, yaw),
                        euler_rates_enu_to_ned(*euler_rates_from_body_rates(roll, pitch, *carried[3:6])))
 
 
-def _carry_actuators(m: ActuatorCommand) -> ActuatorCommand:
+def _carry_actuators(m: Any) -> ActuatorCommand:
     values = tuple(m.values)
     if len(values) > MAX_ACTUATOR_CHANNELS:
         raise CodecError(f"{len(values)} actuator values, HIL_ACTUATOR_CONTROLS carries {MAX_ACTUATOR_CHANNELS}")
@@ -490,7 +492,7 @@ def _carry_actuators(m: ActuatorCommand) -> ActuatorCommand:
     return ActuatorCommand(sysid, _usec(m.time_s) / 1e6, _f32(*values))
 
 
-def _carry_position(m: PositionBroadcast) -> PositionBroadcast:
+def _carry_position(m: Any) -> PositionBroadcast:
     sysid = valid_id(m.sysid, "PositionBroadcast.sysid")
     time_s = _msec(m.time_s) / 1e3
     north, east, down, v_north, v_east = _f32(*enu_to_ned(m.x_m, m.y_m, m.z_m), m.vy_m_s, m.vx_m_s)
@@ -498,14 +500,14 @@ def _carry_position(m: PositionBroadcast) -> PositionBroadcast:
     return PositionBroadcast(sysid, time_s, x, y, z, v_east, v_north)
 
 
-def _carry_setpoint(m: LeaderSetpoint) -> LeaderSetpoint:
+def _carry_setpoint(m: Any) -> LeaderSetpoint:
     (px, py), (vx, vy), (ax, ay) = m.position_m, m.velocity_m_s, m.acceleration_m_s2
     time_s = _msec(m.time_s) / 1e3
     py, px, vy, vx, ay, ax = _f32(py, px, vy, vx, ay, ax)
     return LeaderSetpoint(time_s, (px, py), (vx, vy), (ax, ay))
 
 
-def _carry_telemetry(m: ControllerTelemetry) -> ControllerTelemetry:
+def _carry_telemetry(m: Any) -> ControllerTelemetry:
     raw, quantized = tuple(m.command_raw), tuple(m.command_quantized)
     vx, vy = m.velocity_command_m_s
     if len(raw) + len(quantized) > TELEMETRY_CAPACITY:
