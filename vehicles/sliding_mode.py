@@ -49,7 +49,8 @@ class AdaptiveQuantizedSlidingMode:
     tau = -G^-1 s mu^2 kappa^2 / (|s mu kappa| + rho), mu' = gamma1 |s kappa| -
     gamma1 varsigma mu; mu is kept in [mu_min, mu_max] by projection. The RBF
     weights follow W' = gamma3 (s h - k W) (sigma modification with leakage k).
-    Plain Python floats (a step takes about 4.3 us; docs/design.md, Speed, says why).
+    Plain Python floats: a step takes about 4.5 us interpreted, 0.9 us compiled (comms/native.py;
+    docs/design.md, Speed, says why).
     """
 
     def __init__(self, gains: SlidingModeGains, features: RbfFeatures) -> None:
