@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
 
+PAIR_CHUNK_ELEMENTS = 4_000_000  # samples x vessel pairs computed at once (32 MB a float64 array)
 
 @dataclass(frozen=True, slots=True)
 class SafetyRadii:
@@ -26,12 +28,13 @@ class SafetyRadii:
     obstacle_body_radius_m: float
 
 
-def violations(distance_m: np.ndarray, limit_m: float) -> int:
-    """How many times a distance series enters the region below ``limit_m``."""
-    below = distance_m < limit_m
+def violations(distance_m: np.ndarray, limit_m: float, time_axis: int = 0) -> int:
+    """How many times a distance series enters the region below ``limit_m``; for an array of several
+    series (time along ``time_axis``), the sum over them."""
+    below = np.moveaxis(distance_m < limit_m, time_axis, 0)
     if below.size == 0:  # nothing recorded: a run that never started is judged incomplete, not here
         return 0
-    return int(below[0]) + int(np.count_nonzero(below[1:] & ~below[:-1]))
+    return int(np.count_nonzero(below[0])) + int(np.count_nonzero(below[1:] & ~below[:-1]))
 
 
 def safety_figures(traj: dict[str, np.ndarray], radii: SafetyRadii) -> dict[str, Any]:
@@ -47,12 +50,11 @@ def safety_figures(traj: dict[str, np.ndarray], radii: SafetyRadii) -> dict[str,
     hand = traj["position_m"][:, :, :2]
     figures = {"radius_violations": 0, "collisions": 0}
     sep = {"hull": np.inf, "hand": np.inf}
-    for i, j in itertools.combinations(usv, 2):
-        d = _distance(hull[:, i], hull[:, j])
+    for d, d_hand in zip(_pair_distances(hull, usv), _pair_distances(hand, usv)):  # (pairs, samples) each
         sep["hull"] = min(sep["hull"], _min(d))
-        sep["hand"] = min(sep["hand"], _min(_distance(hand[:, i], hand[:, j])))
-        figures["radius_violations"] += violations(d, radii.collision_lower_m)
-        figures["collisions"] += violations(d, 2.0 * radii.usv_hull_radius_m)
+        sep["hand"] = min(sep["hand"], _min(d_hand))
+        figures["radius_violations"] += violations(d, radii.collision_lower_m, time_axis=1)
+        figures["collisions"] += violations(d, 2.0 * radii.usv_hull_radius_m, time_axis=1)
     clear = {"hull": np.inf, "hand": np.inf}
     margin = np.inf
     count = len(traj["obstacles_xy_m"])
@@ -62,28 +64,27 @@ def safety_figures(traj: dict[str, np.ndarray], radii: SafetyRadii) -> dict[str,
     body = traj.get("obstacles_body_radius_m", np.full(count, radii.obstacle_body_radius_m))
     for centre, since_s, until_s, lower_m, body_m in zip(traj["obstacles_xy_m"], since, until, lower, body):
         present = (traj["t_s"] >= since_s) & (traj["t_s"] < until_s)
-        if not present.any():
+        if not present.any() or not usv:
             continue
-        for i in usv:
-            d = _distance(hull[present, i], centre[None, :])
-            clear["hull"] = min(clear["hull"], _min(d))
-            clear["hand"] = min(clear["hand"], _min(_distance(hand[present, i], centre[None, :])))
-            margin = min(margin, _min(d) - float(lower_m))
-            figures["radius_violations"] += violations(d, float(lower_m))
-            figures["collisions"] += violations(d, radii.usv_hull_radius_m + float(body_m))
+        d = _distances(hull[present][:, usv], centre)
+        clear["hull"] = min(clear["hull"], _min(d))
+        clear["hand"] = min(clear["hand"], _min(_distances(hand[present][:, usv], centre)))
+        margin = min(margin, _min(d) - float(lower_m))
+        figures["radius_violations"] += violations(d, float(lower_m))
+        figures["collisions"] += violations(d, radii.usv_hull_radius_m + float(body_m))
     uav_sep = np.inf
     for a, b in itertools.combinations(uav, 2):  # UAVs keep apart by their altitudes and offsets (no field)
-        d = _distance(traj["position_m"][:, a, :], traj["position_m"][:, b, :])
+        d = _distances(traj["position_m"][:, a, :], traj["position_m"][:, b, :])
         uav_sep = min(uav_sep, _min(d))
         figures["collisions"] += violations(d, 2.0 * radii.uav_body_radius_m)
     uav_clear = np.inf
+    surface = np.concatenate([hull[:, usv], np.zeros((len(hull), len(usv), 1))], axis=2)
     for a in uav:
-        above = traj["position_m"][:, a, :]
-        for i in usv:
-            surface = np.concatenate([hull[:, i], np.zeros((len(hull), 1))], axis=1)
-            d = np.linalg.norm(above - surface, axis=1)
-            uav_clear = min(uav_clear, _min(d))
-            figures["collisions"] += violations(d, radii.uav_body_radius_m + radii.usv_hull_radius_m)
+        if not usv:
+            break
+        d = _distances(traj["position_m"][:, a, None, :], surface)
+        uav_clear = min(uav_clear, _min(d))
+        figures["collisions"] += violations(d, radii.uav_body_radius_m + radii.usv_hull_radius_m)
     return {
         "min_separation_m": _finite_or_none(sep["hull"]),
         "min_obstacle_clearance_m": _finite_or_none(clear["hull"]),
@@ -136,14 +137,31 @@ def altitude_figures(traj: dict[str, np.ndarray]) -> dict[str, Any]:
     return {"altitude_error_final_m": max(finite) if finite else None, "altitude_error_final_per_uav_m": per_uav}
 
 
-def _distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.linalg.norm(a - b, axis=1)
+def _distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """|a - b| over the last axis, as np.linalg.norm(a - b, axis=-1) computes it (the same floats), for
+    arrays of points that broadcast: every pair of a fleet at once instead of pair by pair."""
+    diff = a - b
+    return np.sqrt(np.add.reduce(diff * diff, axis=-1))
+
+
+def _pair_distances(points_m: np.ndarray, members: list[int]) -> Iterator[np.ndarray]:
+    """The distances of every pair of ``members`` in ``points_m`` (samples, vehicles, 2) at every sample,
+    as (pairs, samples) arrays of at most PAIR_CHUNK_ELEMENTS, pairs in itertools.combinations order:
+    the floats of _distances pair by pair, but over whole rows of one vehicle at a time."""
+    pairs = np.array(list(itertools.combinations(members, 2)), dtype=np.intp).reshape(-1, 2)
+    x = np.ascontiguousarray(points_m[:, :, 0].T)  # (vehicles, samples)
+    y = np.ascontiguousarray(points_m[:, :, 1].T)
+    step = max(1, PAIR_CHUNK_ELEMENTS // max(1, len(points_m)))
+    for start in range(0, max(1, len(pairs)), step):
+        i, j = pairs[start:start + step, 0], pairs[start:start + step, 1]
+        dx, dy = x[i] - x[j], y[i] - y[j]
+        yield np.sqrt(dx * dx + dy * dy)
 
 
 def _min(d: np.ndarray) -> float:
     """The smallest finite distance (a vehicle with no state yet is NaN there), or inf."""
-    finite = d[np.isfinite(d)]
-    return float(finite.min()) if finite.size else np.inf
+    smallest = float(np.fmin.reduce(d, axis=None)) if d.size else np.inf  # fmin passes over NaN
+    return smallest if np.isfinite(smallest) else np.inf
 
 
 def _nan_max(e: np.ndarray) -> float | None:
