@@ -1,15 +1,17 @@
 """The compiled twins of the hot modules: mypyc builds them from the same sources into build/native/.
 
 ``make`` builds them (``python -m comms.native_build``; it needs a C compiler and mypyc, the ``native``
-extra). Each package that has some (comms, vehicles, fleet) calls :func:`activate` from its ``__init__``:
-when the build is current (every module below hashes as it did when it was compiled, for this
-interpreter), build/native/<package> goes ahead of the sources on the package's ``__path__`` and its
-compiled modules are imported instead. Otherwise the sources run interpreted, exactly as without a build,
+extra). Each package that has some (comms, fleet, gcs, sim, vehicles) calls :func:`activate` from its
+``__init__``: when the build is current (every module below hashes as it did when it was compiled, for
+this interpreter), build/native/<package> goes ahead of the sources on the package's ``__path__`` and
+its compiled modules are imported instead. Otherwise the sources run interpreted, exactly as without a build,
 and a stale build says so once (a RuntimeWarning). ``FLEET_NATIVE=0`` runs the sources whatever is built.
 
 The compiled modules compute the same floats as the sources (C doubles and the same libm, in the same
 order): tests/test_native.py holds a run of each to the other bit for bit. The list is the loop of an
-in-memory run and a vehicle process; a module goes in only if mypy checks it clean.
+in-memory run (a vehicle process, the physics and the GCS use theirs too); a module goes in only if
+mypy checks it clean, and not one whose globals a test replaces (a compiled module calls its own
+functions directly).
 """
 
 from __future__ import annotations
@@ -31,6 +33,10 @@ NATIVE_MODULES = (
     "comms.quantizer",
     "comms.schedule",
     "fleet.neighbourhood",
+    "gcs.leader",
+    "gcs.recorder",
+    "sim.disturbances",
+    "sim.physics",
     "vehicles.altitude",
     "vehicles.attitude",
     "vehicles.command_filter",
