@@ -104,9 +104,11 @@ def machine() -> dict[str, Any]:
             packages[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
             packages[name] = None
+    from comms import native  # the project's modules: compiled or interpreted (comms/native.py)
+
     return {"cores": os.cpu_count(), "cores_usable": len(os.sched_getaffinity(0)), "cpu_model": cpu_model,
             "memory_gib": memory_gib, "platform": platform.platform(), "python": platform.python_version(),
-            "packages": packages}
+            "packages": packages, "native": native.current().reason}
 
 
 def code_version() -> dict[str, Any]:
@@ -242,7 +244,8 @@ def format_result(data: dict[str, Any], markdown: bool = False) -> str:
     m, load = data["machine"], data["load"]
     end = load["end"] or load["start"]
     lines = [f"{data['benchmark']}: {data['description']}",
-             f"machine: {m['cores']} cores ({m['cpu_model']}), {m['memory_gib']} GiB, Python {m['python']}; "
+             f"machine: {m['cores']} cores ({m['cpu_model']}), {m['memory_gib']} GiB, Python {m['python']}, "
+             f"the project {m.get('native', 'interpreted (before compiled modules)')}; "
              f"load average {_number(load['start']['load_1min'])} at the start, {_number(end['load_1min'])} at "
              f"the end; commit {(data['code']['commit'] or '?')[:10]}{' (dirty)' if data['code']['dirty'] else ''}"]
     text = "\n".join(lines) + "\n\n" + format_rows(data["rows"], markdown)
