@@ -174,6 +174,7 @@ class NodeLinks:
         outages = self.plan.outages
         size_of = self.size_of
         receiver = self.receiver
+        stamp: float | None
         for msg in messages:
             if isinstance(msg, PositionBroadcast):  # most of the traffic: routed inline
                 if msg.sysid == receiver:

@@ -29,6 +29,8 @@ from typing import NamedTuple
 NATIVE_MODULES = (
     "comms.bus",
     "comms.frames",
+    "comms.link_model",
+    "comms.link_plan",
     "comms.mavlink_frames",
     "comms.quantizer",
     "comms.schedule",

@@ -61,25 +61,27 @@ def test_every_compiled_module_has_its_source() -> None:
     assert len(set(NATIVE_MODULES)) == len(NATIVE_MODULES)
 
 
-def _run(scenario: Path, out: Path, *, compiled: bool) -> dict[str, np.ndarray]:
+def _run(scenario: Path, out: Path, links: tuple[str, ...], *, compiled: bool) -> dict[str, np.ndarray]:
     env = {**os.environ, "FLEET_NATIVE": "1" if compiled else "0"}
     probe = subprocess.run([sys.executable, "-c", "import vehicles.node, comms.bus; "
                             "print(vehicles.node.__file__, comms.bus.__file__)"],
                            env=env, cwd=ROOT, capture_output=True, text=True, timeout=RUN_TIMEOUT_S, check=True)
     assert all(f.endswith(".so") == compiled for f in probe.stdout.split()), probe.stdout
     subprocess.run([sys.executable, "-m", "fleet.cli", "run", str(scenario), "--duration", "4", "--out", str(out),
-                    "--no-figures"], env=env, cwd=ROOT, capture_output=True, timeout=RUN_TIMEOUT_S, check=True)
+                    "--no-figures", *links], env=env, cwd=ROOT, capture_output=True, timeout=RUN_TIMEOUT_S, check=True)
     with np.load(out / "trajectory.npz") as data:
         return {k: data[k] for k in data.files}
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("scenario", ["scenarios/case1.toml", "tests/data/six_vessels.toml"])
-def test_the_compiled_run_is_the_interpreted_run_bit_for_bit(tmp_path: Path, scenario: str) -> None:
+@pytest.mark.parametrize("scenario, links", [("scenarios/case1.toml", ()), ("tests/data/six_vessels.toml", ()),
+                                             ("scenarios/case1.toml", ("--profile", "radio_9k6"))])
+def test_the_compiled_run_is_the_interpreted_run_bit_for_bit(tmp_path: Path, scenario: str,
+                                                              links: tuple[str, ...]) -> None:
     if not native.current().active:
         pytest.skip(f"no current compiled build here: {native.current().reason}")
-    compiled = _run(ROOT / scenario, tmp_path / "compiled", compiled=True)
-    interpreted = _run(ROOT / scenario, tmp_path / "interpreted", compiled=False)
+    compiled = _run(ROOT / scenario, tmp_path / "compiled", links, compiled=True)
+    interpreted = _run(ROOT / scenario, tmp_path / "interpreted", links, compiled=False)
     assert compiled.keys() == interpreted.keys()
     different = [k for k in compiled
                  if not np.array_equal(compiled[k], interpreted[k], equal_nan=compiled[k].dtype.kind == "f")]
