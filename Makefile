@@ -10,7 +10,8 @@ STAMP := $(VENV)/.installed
 # since the last run are compiled again. (The Docker image needs none of this: pip compiles what it installs.)
 BYTECODE := $(PY) -m compileall -q comms fleet gcs scenario sim vehicles  # 0.4 s from nothing here
 # The compiled twins of the hot modules (comms/native.py: mypyc, into build/native/), built again only when
-# one of their sources changed (55 s from nothing here, 0.06 s when current); without a C compiler the sources run, with a line saying so.
+# one of their sources changed (55 s from nothing here, 0.06 s when current); without a C compiler the
+# sources run, with a line saying so.
 NATIVE := FLEET_NATIVE=0 $(PY) -m comms.native_build --if-available  # the build runs the sources: no stale warning
 
 .PHONY: demo test bench clean

@@ -64,6 +64,7 @@ GROUP_NAME = "fleet_native"  # mypyc's shared library of the modules: fleet_nati
 class NativeStatus(NamedTuple):
     active: bool
     reason: str  # what runs, and why: shown by benchmarks/harness.py and in the warning
+    stale: bool = False  # a build is there but its sources changed since (warned of once)
 
 
 def source_path(module: str, root: Path = ROOT) -> Path:
@@ -103,7 +104,7 @@ def status(build_dir: Path = BUILD_DIR, root: Path = ROOT, environ: Mapping[str,
     stale = sorted(m for m, h in source_hashes(root).items() if h is None or modules.get(m) != h)
     if stale:
         return NativeStatus(False, f"interpreted (stale build: {', '.join(stale)} changed since it was compiled; "
-                                   f"make compiles it again)")
+                                   f"make compiles it again)", stale=True)
     return NativeStatus(True, f"compiled ({len(NATIVE_MODULES)} modules, mypyc)")
 
 
@@ -117,7 +118,7 @@ def current() -> NativeStatus:
         _current = status()
         if _current.active and str(BUILD_DIR) not in sys.path:
             sys.path.append(str(BUILD_DIR))  # where the compiled modules find their shared library
-        elif "stale" in _current.reason:
+        elif _current.stale:
             warnings.warn(f"the compiled modules are not used: {_current.reason}", RuntimeWarning, stacklevel=3)
     return _current
 

@@ -25,35 +25,35 @@ def _manifest(build_dir: Path, **changes: object) -> Path:
 
 
 def test_a_build_that_matches_the_sources_is_used(tmp_path: Path) -> None:
-    assert status(_manifest(tmp_path), environ={}) == (True, f"compiled ({len(NATIVE_MODULES)} modules, mypyc)")
+    assert status(_manifest(tmp_path), environ={}) == (True, f"compiled ({len(NATIVE_MODULES)} modules, mypyc)", False)
 
 
 def test_no_build_runs_the_sources(tmp_path: Path) -> None:
-    active, reason = status(tmp_path / "nothing", environ={})
-    assert not active and "no compiled build" in reason
+    active, reason, stale = status(tmp_path / "nothing", environ={})
+    assert not active and not stale and "no compiled build" in reason
 
 
 def test_a_changed_source_makes_the_build_stale(tmp_path: Path) -> None:
     hashes = source_hashes()
     hashes["vehicles.node"] = "0" * 64
-    active, reason = status(_manifest(tmp_path, modules=hashes), environ={})
-    assert not active and "stale" in reason and "vehicles.node" in reason and "comms.bus" not in reason
+    active, reason, stale = status(_manifest(tmp_path, modules=hashes), environ={})
+    assert not active and stale and "vehicles.node" in reason and "comms.bus" not in reason
 
 
 def test_a_build_for_another_interpreter_is_not_used(tmp_path: Path) -> None:
-    active, reason = status(_manifest(tmp_path, ext_suffix=".cpython-399-elsewhere.so"), environ={})
-    assert not active and "another interpreter" in reason
+    active, reason, stale = status(_manifest(tmp_path, ext_suffix=".cpython-399-elsewhere.so"), environ={})
+    assert not active and not stale and "another interpreter" in reason
 
 
 def test_an_unreadable_manifest_runs_the_sources(tmp_path: Path) -> None:
     tmp_path.joinpath(MANIFEST_NAME).write_text("{not json")
-    active, reason = status(tmp_path, environ={})
-    assert not active and "unreadable" in reason
+    active, reason, stale = status(tmp_path, environ={})
+    assert not active and not stale and "unreadable" in reason
 
 
 def test_fleet_native_0_runs_the_sources_whatever_is_built(tmp_path: Path) -> None:
-    active, reason = status(_manifest(tmp_path), environ={"FLEET_NATIVE": "0"})
-    assert not active and "FLEET_NATIVE=0" in reason
+    active, reason, stale = status(_manifest(tmp_path), environ={"FLEET_NATIVE": "0"})
+    assert not active and not stale and "FLEET_NATIVE=0" in reason
 
 
 def test_every_compiled_module_has_its_source() -> None:
