@@ -20,9 +20,10 @@ controller without quantization. Its claims (None when a run is missing):
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
+if TYPE_CHECKING:
+    import numpy as np
 
 CLAIMS = (
     ("rms", "proposed RMS < baseline's"),
@@ -41,6 +42,8 @@ RUN_KEYS = ("formation_error_rms_mean_m", "formation_error_final_max_m", "format
 def trajectory_difference_m(a: Mapping[str, np.ndarray], b: Mapping[str, np.ndarray]) -> float | None:
     """The largest distance between the two runs' positions of one vehicle at one tick (altitude included),
     over the ticks both recorded; None when they share none."""
+    import numpy as np  # here: the study's command line (and `fleet --help`) loads no numpy
+
     n = min(len(a["t_s"]), len(b["t_s"]))
     if n == 0:
         return None

@@ -7,6 +7,7 @@ import argparse
 import os
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from comms import cli
 from comms.network import NetworkConfigError, validate_endpoint
@@ -18,13 +19,15 @@ from scenario.errors import FleetError
 from scenario.link_options import add_link_arguments, link_settings, settings_scenario
 from fleet.output import prepare_folder, write_json_atomic, write_pictures, write_trajectory
 from fleet.progress import ProgressBar
-from fleet.outcome import RunResult
 from scenario.schema import GAIN_SET_NAMES, Scenario, load_scenario
 from fleet.scenario_command import add_scenario_command
 from fleet.stress import add_stress_command
 from fleet.study import add_study_command
-from fleet.verdict import EXIT_CODES, worst_of
+from fleet.verdicts import EXIT_CODES, worst_of
 from vehicles.velocity_loop import CONTROLLERS
+
+if TYPE_CHECKING:
+    from fleet.outcome import RunResult
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:

@@ -7,11 +7,12 @@ import os
 import tempfile
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from scenario.errors import FleetError
+
+if TYPE_CHECKING:
+    import numpy as np
 
 
 def prepare_folder(out_dir: Path) -> Path:
@@ -39,6 +40,8 @@ def write_json_atomic(path: Path, data: Mapping[str, Any]) -> Path:
 
 
 def write_trajectory(path: Path, trajectory: Mapping[str, np.ndarray]) -> Path:
+    import numpy as np  # here: `fleet --help` and the commands that write no trajectory need no numpy
+
     np.savez_compressed(path, **trajectory)
     return path
 

@@ -30,7 +30,7 @@ from fleet.cluster import cluster_sweep
 from scenario.link_options import LinkSettings, settings_scenario
 from fleet.output import prepare_folder, write_json_atomic
 from fleet.pool import run_pool
-from fleet.verdict import EXIT_CODES, INCOMPLETE, VERDICTS, worst_of
+from fleet.verdicts import EXIT_CODES, INCOMPLETE, VERDICTS, worst_of
 from scenario.schema import load_scenario
 
 WARM_UP_S = 0.05

@@ -38,7 +38,7 @@ from fleet.options import RunOptions
 from fleet.cluster import cluster_sweep
 from fleet.output import prepare_folder, write_json_atomic
 from fleet.pool import run_pool
-from fleet.verdict import EXIT_CODES, INCOMPLETE, OK
+from fleet.verdicts import EXIT_CODES, INCOMPLETE, OK
 from scenario.errors import FleetError
 from scenario.generate import LEADERS, FleetSpec, generate
 from scenario.layering import layered_document

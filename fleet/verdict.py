@@ -31,10 +31,10 @@ from typing import Any
 import numpy as np
 
 from comms.modes import Mode, custom_mode
+from fleet.verdicts import DIVERGED, EXIT_CODES, INCOMPLETE, OK, UNSAFE, VERDICTS, worst_of
 
-OK, UNSAFE, DIVERGED, INCOMPLETE = "ok", "unsafe", "diverged", "incomplete"
-VERDICTS = (OK, UNSAFE, DIVERGED, INCOMPLETE)  # from best to worst
-EXIT_CODES = {OK: 0, UNSAFE: 1, DIVERGED: 3, INCOMPLETE: 4}  # 2 stays a bad argument or file, 130 Ctrl-C
+__all__ = ["DIVERGED", "EXIT_CODES", "INCOMPLETE", "OK", "UNSAFE", "VERDICTS", "HealthLimits", "divergence",
+           "verdict", "worst_of"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,10 +58,6 @@ def verdict(traj: Mapping[str, np.ndarray], metrics: Mapping[str, Any], status: 
                                    UNSAFE: _unsafety(metrics, limits)}
     worst = next((v for v in reversed(VERDICTS) if found.get(v)), OK)
     return worst, [reason for v in (INCOMPLETE, DIVERGED, UNSAFE) for reason in found[v]]
-
-
-def worst_of(verdicts: list[str]) -> str:
-    return max(verdicts, key=VERDICTS.index, default=OK)
 
 
 def divergence(traj: Mapping[str, np.ndarray], limits: HealthLimits) -> list[str]:

@@ -146,3 +146,14 @@ def test_the_fleet_command_line_and_the_launcher_load_no_simulator():
     import neither numba nor scipy: only the commands that run a fleet in memory load the simulator
     (fleet.run, imported where they run it)."""
     assert _loaded_heavy_modules("fleet.cli", "fleet.commands", "fleet.up") == []
+
+
+def test_the_fleet_command_line_loads_no_numpy():
+    """``fleet`` building its parser (every sub-command's arguments, what ``fleet --help`` does) imports no
+    numpy: the verdicts' codes live apart from the judging (fleet.verdicts), and the run folder's writer and
+    the study's claims load numpy where they compute. It cost ``fleet --help`` 60 ms of imports."""
+    probe = ("import sys, fleet.cli; fleet.cli.build_parser(); "
+             "print(' '.join(m for m in ('numpy', 'numba', 'scipy') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", probe], cwd=REPO_ROOT, capture_output=True, text=True, timeout=60,
+                         check=True)
+    assert out.stdout.split() == []
