@@ -9,6 +9,7 @@ leader's heading). Arrays follow docs/run-folder.md.
 from __future__ import annotations
 
 import math
+from array import array
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,6 +24,8 @@ CHANNELS = 4
 USV_CHANNELS = ("surge_force_n", "yaw_moment_n_m", "", "")
 UAV_CHANNELS = ("thrust_n", "roll_torque_n_m", "pitch_torque_n_m", "yaw_torque_n_m")
 POSE_SLOTS = 10  # controlled point x, y, z; hull x, y; yaw; point velocity x, y; roll, pitch
+_NO_CHANNELS = (math.nan,) * CHANNELS
+_NO_VELOCITY = (math.nan, math.nan)
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,7 +49,17 @@ class Recorder:
         self.leader = leader
         self.hand_point_distance_m = hand_point_distance_m
         self.fleet_id = fleet_id
-        self._rows: list[tuple] = []
+        # One sample's numbers go into flat typed arrays, not Python objects: a long run keeps no per-tick
+        # containers alive for the cyclic GC to walk again and again (a 200-vessel run spent 17 % of its
+        # time collecting when the recorder kept its rows as tuples and the telemetry messages).
+        self._t_s = array("d")
+        self._leader_m = array("d")
+        self._heading_rad = array("d")
+        self._poses = array("d")
+        self._command = array("d")
+        self._quantized = array("d")
+        self._velocity_command = array("d")
+        self._mode = array("h")
         self._states: dict[int, Message] = {}
         self._telemetry: dict[int, ControllerTelemetry] = {}
         self._offsets = OffsetFrame(offset_frame, heading_speed_min_m_s)
@@ -64,14 +77,28 @@ class Recorder:
         setpoint = self.leader.sample(time_s)
         leader = setpoint.position_m
         self._offsets.follow(setpoint.velocity_m_s)
-        row = []
+        self._t_s.append(time_s)
+        self._leader_m.extend(leader)
+        self._heading_rad.append(self._offsets.heading_rad)
         for v in self.vehicles:
-            st = self._states.get(v.sysid)
+            self._poses.extend(self._pose(self._states.get(v.sysid)))
             tel = self._telemetry.get(v.sysid)
             if tel is not None and time_s - tel.time_s > self.telemetry_max_age_s:
                 tel = None
-            row.append((self._pose(st), tel))
-        self._rows.append((time_s, leader, row, self._offsets.heading_rad))
+            self._file_telemetry(tel)
+
+    def _file_telemetry(self, tel: ControllerTelemetry | None) -> None:
+        """One vehicle's command channels (NaN past its own, and all NaN with no telemetry) and mode."""
+        if tel is None:
+            self._command.extend(_NO_CHANNELS)
+            self._quantized.extend(_NO_CHANNELS)
+            self._velocity_command.extend(_NO_VELOCITY)
+            self._mode.append(-1)
+            return
+        _file_channels(self._command, tel.command_raw, tel.sysid)
+        _file_channels(self._quantized, tel.command_quantized, tel.sysid)
+        self._velocity_command.extend(tel.velocity_command_m_s)
+        self._mode.append(tel.mode)
 
     def _pose(self, st: Message | None) -> tuple:
         if isinstance(st, UsvStateMsg):
@@ -86,24 +113,17 @@ class Recorder:
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The trajectory arrays of docs/run-folder.md (without scenario constants)."""
-        t = np.array([r[0] for r in self._rows])
-        leader = np.array([r[1] for r in self._rows]).reshape(-1, 2)
-        poses = np.array([[cell[0] for cell in r[2]] for r in self._rows]).reshape(len(t), len(self.vehicles), POSE_SLOTS)
-        raw = np.full((len(t), len(self.vehicles), CHANNELS), np.nan)
-        quant = np.full_like(raw, np.nan)
-        vcmd = np.full((len(t), len(self.vehicles), 2), np.nan)
-        mode = np.full((len(t), len(self.vehicles)), -1, dtype=np.int16)
-        for k, r in enumerate(self._rows):
-            for i, (_, tel) in enumerate(r[2]):
-                if tel is not None:
-                    n = len(tel.command_raw)
-                    raw[k, i, :n] = tel.command_raw
-                    quant[k, i, :n] = tel.command_quantized
-                    vcmd[k, i] = tel.velocity_command_m_s
-                    mode[k, i] = tel.mode
+        t = np.array(self._t_s, dtype=float)
+        shape = (len(t), len(self.vehicles))
+        leader = np.array(self._leader_m, dtype=float).reshape(-1, 2)
+        poses = np.array(self._poses, dtype=float).reshape(*shape, POSE_SLOTS)
+        raw = np.array(self._command, dtype=float).reshape(*shape, CHANNELS)
+        quant = np.array(self._quantized, dtype=float).reshape(*shape, CHANNELS)
+        vcmd = np.array(self._velocity_command, dtype=float).reshape(*shape, 2)
+        mode = np.array(self._mode, dtype=np.int16).reshape(shape)
         offsets = np.array([v.offset_m for v in self.vehicles])
         if self._offsets.turns:
-            heading = np.array([r[3] for r in self._rows])
+            heading = np.array(self._heading_rad, dtype=float)
             c, s = np.cos(heading)[:, None], np.sin(heading)[:, None]
             turned = np.stack([c * offsets[None, :, 0] - s * offsets[None, :, 1],
                                s * offsets[None, :, 0] + c * offsets[None, :, 1]], axis=2)
@@ -128,3 +148,11 @@ class Recorder:
             "mode": mode,
             "command_channels": np.array([UAV_CHANNELS if v.kind == "uav" else USV_CHANNELS for v in self.vehicles]),
         }
+
+
+def _file_channels(into: array, values: tuple[float, ...], sysid: int) -> None:
+    """``values`` and NaN up to CHANNELS."""
+    if len(values) > CHANNELS:
+        raise ValueError(f"vehicle {sysid} sent {len(values)} command channels; the recorder keeps {CHANNELS}")
+    into.extend(values)
+    into.extend(_NO_CHANNELS[len(values):])
