@@ -35,6 +35,7 @@ NATIVE_MODULES = (
     "comms.quantizer",
     "comms.schedule",
     "fleet.neighbourhood",
+    "fleet.tick",
     "gcs.leader",
     "gcs.recorder",
     "sim.disturbances",

@@ -1,10 +1,8 @@
 """The in-memory fleet: every node in one process on a :class:`MemoryBus`, lockstep.
 
-One tick at sim time t_k: the GCS publishes; every vehicle drains what it has
-heard (so a neighbour's broadcast from tick k-1 is used at tick k, whatever the
-vehicles' order) and publishes its command, broadcast and telemetry; the
-recorder samples; the physics applies the commands and publishes the states at
-t_k+1.
+Each tick is fleet.tick's (the GCS, then every vehicle on what it heard, the
+recorder, the physics); this module builds the nodes, runs the ticks and
+judges the run.
 """
 
 from __future__ import annotations
@@ -13,13 +11,13 @@ import logging
 import time
 from collections.abc import Callable
 
-from comms.bus import MemoryBus
+from comms.bus import MemoryBus, MemorySubscription
 from comms.messages import Message
-from comms.link_plan import NodeLinks
 from comms.wire import PHYSICS_SYSID, RECORDER_SYSID, FleetWire
 from fleet.build import ground_control_for, physics_for, vehicle_for
 from fleet.neighbourhood import NARROW_FROM_VEHICLES, Neighbourhood, reach_margin_m
 from fleet.options import RunOptions
+from fleet.tick import FleetTick, Inbox, publish_all
 from fleet.outcome import RunResult, conclude, run_metrics, run_status, scenario_constants
 from scenario.links import fleet_links, links_report
 from vehicles.node import VehicleNode
@@ -28,11 +26,6 @@ from gcs.build import build_recorder
 
 ProgressCallback = Callable[[int, int], None]
 log = logging.getLogger(__name__)
-
-
-def _publish(bus: MemoryBus, out: list[tuple[str, Message]]) -> None:
-    for key, msg in out:
-        bus.publish(key, msg)
 
 
 def run_in_memory(scenario: Scenario, options: RunOptions, duration_s: float | None = None,
@@ -46,37 +39,30 @@ def run_in_memory(scenario: Scenario, options: RunOptions, duration_s: float | N
     bus = MemoryBus(carry=_wire_carry(scenario) if options.wire_fidelity else None,
                     audience=None if hood is None else hood.audience)
     physics = physics_for(scenario, options)
-    physics_inbox = _subscribe_all(bus, physics.subscriptions())
+    physics_inbox = Inbox(_subscribe(bus, physics.subscriptions()))
     gcs = ground_control_for(scenario, options)
-    raw_inboxes = [_subscribe_all(bus, v.subscriptions(options.fleet_id), v.sysid) for v in vehicles]
+    inboxes = [Inbox(_subscribe(bus, v.subscriptions(options.fleet_id), v.sysid), v) for v in vehicles]
     recorder = build_recorder(scenario, options.fleet_id)
-    recorder_inbox = _subscribe_all(bus, recorder.subscriptions())
-    inboxes = [_initialising(node, inbox) for node, inbox in zip(vehicles, raw_inboxes)]
+    recorder_inbox = Inbox(_subscribe(bus, recorder.subscriptions()))
     if links is not None:
-        inboxes = [_through(links.receiver(v.sysid), inbox) for v, inbox in zip(scenario.vehicles, inboxes)]
-        physics_inbox = _through(links.receiver(PHYSICS_SYSID), physics_inbox)
+        for v, inbox in zip(scenario.vehicles, inboxes):
+            inbox.links = links.receiver(v.sysid)
+        physics_inbox.links = links.receiver(PHYSICS_SYSID)
+    fleet = FleetTick(bus, gcs, vehicles, inboxes, hood, recorder, recorder_inbox, physics, physics_inbox)
     ticks = int(round(duration_s / scenario.time.control_period_s)) + 1
     report_every = max(1, ticks // 100)
     physics.warm_up()
     first_states = physics.states()
     if hood is not None:
         hood.seed([msg for _, msg in first_states], max(v.setup.usv_hand_point_distance_m for v in vehicles))
-    _publish(bus, first_states)
+    publish_all(bus, first_states)
     started = time.perf_counter()
     stopped, interrupted = None, False
     t = physics.time_s
     try:
         for k in range(ticks):
             t = physics.time_s
-            _publish(bus, gcs.step(t))
-            heard = [drain(t) for drain in inboxes]
-            if hood is not None:
-                hood.begin_tick()
-            for node, inbox in zip(vehicles, heard):
-                _publish(bus, node.step(inbox, t))
-            recorder.sample(t, recorder_inbox())
-            if k < ticks - 1:
-                _publish(bus, physics.step(physics_inbox(t)))
+            fleet.step(t, last=k == ticks - 1)
             if progress is not None and (k % report_every == 0 or k == ticks - 1):
                 progress(k + 1, ticks)
     except KeyboardInterrupt:
@@ -110,34 +96,5 @@ def _neighbourhood(s: Scenario, vehicles: list[VehicleNode]) -> Neighbourhood:
     return Neighbourhood(vehicles, reach_margin_m(s.plausibility.speed_max_m_s, s.time.control_period_s, every))
 
 
-def _subscribe_all(bus: MemoryBus, key_exprs: list[str], owner: int | None = None) -> Callable[..., list[Message]]:
-    """A drain of every subscription; it takes (and ignores) the sim time, as :func:`_through`'s does."""
-    subs = [bus.subscribe(k, owner) for k in key_exprs]
-
-    def drain(_now_s: float = 0.0) -> list[Message]:
-        out: list[Message] = []
-        for s in subs:
-            out.extend(s.drain())
-        return out
-
-    return drain
-
-
-def _initialising(node: VehicleNode, drain: Callable[..., list[Message]]) -> Callable[..., list[Message]]:
-    """``drain``, whose messages also initialise ``node`` until it has a state (VehicleNode.initialise: the
-    first state the physics sends, before the links), as the vehicle process does."""
-    def initialising(now_s: float = 0.0) -> list[Message]:
-        heard = drain(now_s)
-        if node.last_state is None:
-            node.initialise(heard)
-        return heard
-
-    return initialising
-
-
-def _through(links: NodeLinks, drain: Callable[..., list[Message]]) -> Callable[[float], list[Message]]:
-    """``drain``, with what it returns passed through the receiver's links at sim time ``now_s``."""
-    def filtered(now_s: float) -> list[Message]:
-        return links.filter(drain(), now_s)
-
-    return filtered
+def _subscribe(bus: MemoryBus, key_exprs: list[str], owner: int | None = None) -> list[MemorySubscription]:
+    return [bus.subscribe(k, owner) for k in key_exprs]
