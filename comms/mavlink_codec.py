@@ -76,7 +76,8 @@ from typing import Any, NamedTuple
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from comms.mavlink_frames import CARRY, FROM_WIRE, TO_WIRE, CodecError, Wire, valid_id
+from comms.mavlink_frames import (CARRY, CONVERSION_ERRORS, FROM_WIRE, TO_WIRE, CodecError, Wire, carry_checked,
+                                  valid_id)
 from comms.mavlink_layout import (
     CHECKSUM_LEN,
     COMPID_OFFSET,
@@ -118,8 +119,6 @@ _HEADER = struct.Struct("<BBBBBBBHB")
 _CHECKSUM = struct.Struct("<H")
 _FLOAT32 = struct.Struct("<f")
 _mcrf4xx = getattr(mavlink2, "mcrf4xx", None)  # fastcrc's CRC-16/MCRF4XX, when pymavlink found it
-# What a malformed message, or odd values in a foreign frame, can raise inside the conversions.
-_CONVERSION_ERRORS = (struct.error, TypeError, ValueError, ArithmeticError, IndexError, AttributeError)
 
 
 class FrameHeader(NamedTuple):
@@ -217,7 +216,7 @@ def _mavlink_message(frame: bytes, cls: Any, seq: int, src: int, comp: int, mlen
             i += length
     try:
         msg = cls(*(by_name[name] for name in cls.fieldnames))
-    except _CONVERSION_ERRORS as exc:
+    except CONVERSION_ERRORS as exc:
         raise CodecError(f"cannot decode {cls.msgname}: {exc}") from exc
     signed = bool(frame[2] & IFLAG_SIGNED)
     msg._header = mavlink2.MAVLink_header(cls.id, frame[2], frame[3], mlen, seq, src, comp)
@@ -246,14 +245,14 @@ def _wire_values(source_system: int, message: Any) -> tuple[Wire, int, tuple]:
         return to_wire(source_system, message)
     except CodecError:
         raise
-    except _CONVERSION_ERRORS as exc:
+    except CONVERSION_ERRORS as exc:
         raise CodecError(f"cannot encode {type(message).__name__}: {exc}") from exc
 
 
 def _payload(wire: Wire, values: tuple, message: Any) -> bytes:
     try:
         return wire.layout.pack(*values)
-    except _CONVERSION_ERRORS as exc:  # e.g. a value outside the float32 range
+    except CONVERSION_ERRORS as exc:  # e.g. a value outside the float32 range
         raise CodecError(f"cannot encode {type(message).__name__} as {wire.name}: {exc}") from exc
 
 
@@ -262,7 +261,7 @@ def _message(msgid: int, values: tuple, src: int, sysid: Any, state_type: Any) -
         return FROM_WIRE[msgid](values, src, sysid, state_type)
     except CodecError:
         raise
-    except _CONVERSION_ERRORS as exc:
+    except CONVERSION_ERRORS as exc:
         raise CodecError(f"cannot decode {mavlink2.mavlink_map[msgid].msgname}: {exc}") from exc
 
 
@@ -329,12 +328,7 @@ class MavlinkCodec:
             return ObstacleSet(message.time_s, centres_from_fence_items(items), radii)
         carry = CARRY.get(type(message))  # the same values, rounding only the fields the message uses
         if carry is not None:
-            try:
-                return carry(message)
-            except CodecError:
-                raise
-            except _CONVERSION_ERRORS as exc:
-                raise CodecError(f"cannot encode {type(message).__name__}: {exc}") from exc
+            return carry_checked(carry, message)
         wire, src, values = _wire_values(self.source_system, message)
         values = wire.layout.unpack(_payload(wire, values, message))
         return _message(wire.msgid, values, src, getattr(message, "sysid", None), type(message))
@@ -353,7 +347,7 @@ class MavlinkCodec:
         that knows each message's fields); the frame around it is this module's, as for every frame."""
         try:
             payload = msg.pack(self._mav)[HEADER_LEN:-CHECKSUM_LEN]
-        except (mavlink2.MAVError, *_CONVERSION_ERRORS) as exc:
+        except (mavlink2.MAVError, *CONVERSION_ERRORS) as exc:
             raise CodecError(f"cannot encode {msg!r}: {exc}") from exc
         wire = _generic_wire(type(msg))
         return _frame(wire, payload, self._take_sequence(self.source_system), self.source_system,
@@ -389,7 +383,7 @@ def decode_heartbeat(frame: bytes) -> Heartbeat:
 def _local_int(metres: Any) -> int:
     try:
         value = round(metres * LOCAL_INT_SCALE)
-    except _CONVERSION_ERRORS as exc:
+    except CONVERSION_ERRORS as exc:
         raise CodecError(f"fence coordinate {metres!r} m: {exc}") from exc
     if not -(1 << 31) <= value < 1 << 31:
         raise CodecError(f"fence coordinate {metres!r} m does not fit MISSION_ITEM_INT (int32 of 1e-4 m)")
@@ -442,7 +436,7 @@ def centres_from_fence_items(items: Iterable[Any]) -> tuple[tuple[float, float],
                   and item.frame == mavlink2.MAV_FRAME_LOCAL_NED
                   and item.mission_type == mavlink2.MAV_MISSION_TYPE_FENCE)
             centre = (item.y / LOCAL_INT_SCALE, item.x / LOCAL_INT_SCALE) if ok else None
-        except _CONVERSION_ERRORS as exc:
+        except CONVERSION_ERRORS as exc:
             raise CodecError(f"{item!r} is not a MISSION_ITEM_INT") from exc
         if centre is None:
             raise CodecError(f"{item!r} is not a circular exclusion zone in MAV_FRAME_LOCAL_NED")

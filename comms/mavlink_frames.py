@@ -71,6 +71,7 @@ from __future__ import annotations
 import math
 import operator
 import struct
+from collections.abc import Callable
 from typing import Any, NamedTuple
 
 from pymavlink.dialects.v20 import common as mavlink2
@@ -530,3 +531,31 @@ CARRY: dict[type, Any] = {
     LeaderSetpoint: _carry_setpoint,
     ControllerTelemetry: _carry_telemetry,
 }
+
+# What a malformed message, or odd values in a foreign frame, can raise inside the conversions (the codec
+# turns it into CodecError).
+CONVERSION_ERRORS = (struct.error, TypeError, ValueError, ArithmeticError, IndexError, AttributeError)
+
+
+def carry_checked(carry: Any, message: Any) -> Any:
+    """``carry(message)``, with any error a malformed message raises as CodecError."""
+    try:
+        return carry(message)
+    except CodecError:
+        raise
+    except CONVERSION_ERRORS as exc:
+        raise CodecError(f"cannot encode {type(message).__name__}: {exc}") from exc
+
+
+class Carry:
+    """What a receiver of a message gets from the wire (the in-memory bus's ``carry``): its type's CARRY
+    function, ``otherwise(message)`` for the rest (``otherwise`` being a codec's round trip)."""
+
+    def __init__(self, otherwise: Callable[[Any], Any]) -> None:
+        self.otherwise = otherwise
+
+    def __call__(self, message: Any) -> Any:
+        carry = CARRY.get(type(message))
+        if carry is None:
+            return self.otherwise(message)
+        return carry_checked(carry, message)

@@ -12,6 +12,7 @@ import time
 from collections.abc import Callable
 
 from comms.bus import MemoryBus, MemorySubscription
+from comms.mavlink_frames import Carry
 from comms.messages import Message
 from comms.wire import PHYSICS_SYSID, RECORDER_SYSID, FleetWire
 from fleet.build import ground_control_for, physics_for, vehicle_for
@@ -87,7 +88,7 @@ def run_in_memory(scenario: Scenario, options: RunOptions, duration_s: float | N
 
 def _wire_carry(s: Scenario) -> Callable[[Message], Message]:
     """Round-trip every message through the MAVLink codec, as the Zenoh transport does."""
-    return FleetWire(RECORDER_SYSID, {v.sysid: v.kind for v in s.vehicles}).round_trip
+    return Carry(FleetWire(RECORDER_SYSID, {v.sysid: v.kind for v in s.vehicles}).round_trip)
 
 
 def _neighbourhood(s: Scenario, vehicles: list[VehicleNode]) -> Neighbourhood:

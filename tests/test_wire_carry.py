@@ -13,14 +13,17 @@ from __future__ import annotations
 import math
 import struct
 
+import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from comms.mavlink_codec import MavlinkCodec
+from comms.mavlink_frames import Carry, CodecError
 from comms.messages import (
     ActuatorCommand,
     ControllerTelemetry,
     LeaderSetpoint,
+    ObstacleSet,
     PositionBroadcast,
     UavStateMsg,
     UsvStateMsg,
@@ -97,3 +100,22 @@ def test_leader_setpoint(t, position, velocity, acceleration):
        st.tuples(values, values), st.integers(0, 255))
 def test_controller_telemetry(sysid, t, raw, quantized, velocity_command, mode):
     assert_carried_as_framed(ControllerTelemetry(sysid, t, tuple(raw), tuple(quantized), velocity_command, mode))
+
+
+def test_the_in_memory_carry_is_the_codecs_round_trip_and_its_errors_are_codec_errors():
+    """fleet.run's carry (comms.mavlink_frames.Carry, compiled): a carried type gives the codec's round trip,
+    any other goes to the fallback, and a malformed message raises CodecError, as the codec's would."""
+    codec = MavlinkCodec(PHYSICS_SYSID, 1)
+    others: list[object] = []
+    carry = Carry(lambda message: others.append(message) or message)
+    report = PositionBroadcast(3, 1.25, 10.1, -4.3, 0.0, 0.7, -0.2)
+    assert bits(carry(report)) == bits(codec.round_trip(report))
+    obstacles = ObstacleSet(0.0, ((1.0, 2.0),), (3.0,))
+    assert carry(obstacles) is obstacles and others == [obstacles]
+    for malformed in (PositionBroadcast(3, 1.25, "ten", 0.0, 0.0, 0.0, 0.0), ActuatorCommand(2, 0.0, (1e39,)),
+                      ActuatorCommand(0.5, 0.0, (1.0,))):
+        with pytest.raises(CodecError) as raised:
+            carry(malformed)
+        with pytest.raises(CodecError) as framed:
+            codec.round_trip(malformed)
+        assert str(raised.value) == str(framed.value)
