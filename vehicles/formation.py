@@ -58,10 +58,15 @@ class AvoidanceRadii:
     barrier_margin_m: float
 
 
-@dataclass(frozen=True, slots=True)
 class LeaderEstimate:
-    position_m: tuple[float, float]
-    velocity_m_s: tuple[float, float]
+    """Where the leader is and how fast it goes at one time, as a vehicle estimates it; read only.
+
+    A plain class, not a frozen dataclass: compiled, it is built in native code, where a frozen
+    dataclass's ``__init__`` is interpreted Python (one per vehicle and tick)."""
+
+    def __init__(self, position_m: tuple[float, float], velocity_m_s: tuple[float, float]) -> None:
+        self.position_m = position_m
+        self.velocity_m_s = velocity_m_s
 
 
 class FormationGuidance:
@@ -83,6 +88,8 @@ class FormationGuidance:
         self.last_error: tuple[float, float] = (0.0, 0.0)
         self.offsets = OffsetFrame(gains.offset_frame, gains.heading_speed_min_m_s)
         self._peer_rank = {s: k for k, s in enumerate(role.peers_to_avoid)}
+        self._peer_order: list[int] = []  # the held peers in peers_to_avoid's order
+        self._peer_order_of = 0  # how many positions were held when _peer_order was taken
 
     def heard(self, sysid: int, time_s: float, x_m: float, y_m: float, vx_m_s: float, vy_m_s: float) -> None:
         """Record a position broadcast (own broadcasts, and reports older than the one held, are ignored)."""
@@ -219,8 +226,11 @@ class FormationGuidance:
         return fx, fy
 
     def _peer_positions(self) -> list[tuple[float, float]]:
-        """The positions held of ``peers_to_avoid``, in that order (the field's sum is taken in it)."""
-        held, rank = self.positions, self._peer_rank
-        if len(held) >= len(rank):
-            return [held[s] for s in self.role.peers_to_avoid if s in held]
-        return [held[s] for s in sorted((s for s in held if s in rank), key=rank.__getitem__)]
+        """The positions held of ``peers_to_avoid``, in that order (the field's sum is taken in it). A peer
+        once heard is held for good, so the order changes only when more positions are held."""
+        held = self.positions
+        if len(held) != self._peer_order_of:
+            rank = self._peer_rank
+            self._peer_order = sorted((s for s in held if s in rank), key=rank.__getitem__)
+            self._peer_order_of = len(held)
+        return [held[s] for s in self._peer_order]
