@@ -10,9 +10,12 @@ from matplotlib import image as mpimg
 
 from gcs.report.figures import (
     FIGURE_STEMS,
+    SHOWN_WORST,
+    STACKED_VEHICLES_MAX,
     draw_comparison_figures,
     draw_run_figures,
     figure_names,
+    series_panels,
     stride_indices,
 )
 from gcs.report.rerun_recording import write_rerun_recording
@@ -132,6 +135,34 @@ def test_badly_shaped_array_is_named(tmp_path: Path, trajectory: dict[str, np.nd
     broken = dict(trajectory, velocity_m_s=trajectory["velocity_m_s"][:-1])
     with pytest.raises(ValueError, match="velocity_m_s"):
         draw_run_figures(broken, tmp_path)
+
+
+def test_a_small_fleet_gets_a_panel_per_vehicle(trajectory: dict[str, np.ndarray]) -> None:
+    panels = series_panels({"": trajectory})
+    assert [p.members for p in panels] == [(v,) for v in range(5)] and not any(p.fleet for p in panels)
+
+
+def test_a_large_fleet_gets_its_kinds_and_its_worst_vehicles(tmp_path: Path) -> None:
+    """Past STACKED_VEHICLES_MAX vehicles: a band per kind, then the vehicles of the largest final error,
+    worst first (a vehicle with no error, NaN, first of all); the figures stay the height of a small fleet's."""
+    large = make_trajectory(n_samples=120, n_usv=39)
+    final = large["formation_error_xy_m"][-1]
+    final[:] = 0.01
+    final[7] = (3.0, 4.0)  # 5 m
+    final[20] = (0.0, 2.0)
+    final[33, 0] = np.nan
+    panels = series_panels({"": large})
+    assert [p.fleet for p in panels] == [True, True] + [False] * SHOWN_WORST
+    assert panels[0].members == (0,) and panels[1].members == tuple(range(1, 40))
+    assert [p.members[0] for p in panels[2:5]] == [33, 7, 20]
+    assert panels[3].title.startswith("usv7: final formation error 5.00 m (the worst 2 of 40)")
+    small = make_trajectory(n_samples=120, n_usv=STACKED_VEHICLES_MAX - 1)
+    heights = {}
+    for name, traj in (("large", large), ("small", small)):
+        paths = draw_run_figures(traj, tmp_path / name)
+        assert_valid_pngs(paths)
+        heights[name] = mpimg.imread(paths[1]).shape[0]
+    assert heights["large"] < heights["small"]
 
 
 def test_stride_downsampling_keeps_raw_samples() -> None:

@@ -6,6 +6,7 @@ opened and the global pyplot state is left untouched.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,11 +27,17 @@ __all__ = [
     "draw_run_figures",
     "figure_names",
     "load_trajectory",
+    "series_panels",
     "stride_indices",
 ]
 
 MAX_POINTS_PER_LINE = 2000
 DPI = 110
+# A fleet of more vehicles than STACKED_VEHICLES_MAX gets, in each time-series figure, one panel per vehicle
+# kind (the median and the min-max band over its vehicles) and the SHOWN_WORST vehicles of the largest final
+# formation error, not a panel per vehicle (63 vehicles made figures 10,208 pixels high, 22 s to draw).
+STACKED_VEHICLES_MAX = 12
+SHOWN_WORST = 6
 FIGURE_STEMS = (
     "trajectories",
     "velocity_longitudinal",
@@ -175,9 +182,10 @@ _SERIES_SPECS = (
 
 def _draw_all(runs: dict[str, dict[str, np.ndarray]], out_dir: Path, first: int) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
+    panels = series_panels(runs)
     paths = []
     for name, spec in zip(figure_names(first), (None, *_SERIES_SPECS)):
-        fig = _trajectory_figure(runs) if spec is None else _series_figure(runs, spec)
+        fig = _trajectory_figure(runs) if spec is None else _series_figure(runs, spec, panels)
         fig.savefig(out_dir / name, dpi=DPI)
         paths.append(out_dir / name)
     return paths
@@ -207,18 +215,48 @@ def _channel_label(name: str) -> str:
     return name.replace("_", " ") or "(unused)"
 
 
-def _series_figure(runs: dict[str, dict[str, np.ndarray]], spec: _SeriesSpec) -> Figure:
+@dataclass(frozen=True)
+class _Panel:
+    """One subplot of a time-series figure: a vehicle, or every vehicle of a kind (``title`` names them)."""
+
+    members: tuple[int, ...]
+    title: str
+    fleet: bool = False
+
+
+def series_panels(runs: Mapping[str, Mapping[str, np.ndarray]]) -> list[_Panel]:
+    """The subplots of every time-series figure: one per vehicle, or past STACKED_VEHICLES_MAX vehicles one
+    per kind and the SHOWN_WORST vehicles of the largest final formation error (in any of ``runs``; a
+    vehicle with none, NaN, counts as the worst), worst first."""
     first = next(iter(runs.values()))
     ids = [str(v) for v in first["vehicle_ids"]]
+    if len(ids) <= STACKED_VEHICLES_MAX:
+        return [_Panel((v,), ids[v]) for v in range(len(ids))]
+    kinds = [str(k) for k in first["vehicle_kinds"]]
+    panels = []
+    for kind in dict.fromkeys(kinds):
+        members = tuple(v for v, k in enumerate(kinds) if k == kind)
+        panels.append(_Panel(members, f"all {len(members)} {kind}: median, min-max band", fleet=True))
+    final_m = np.max([np.nan_to_num(np.hypot(*arrays["formation_error_xy_m"][-1].T), nan=np.inf)
+                      for arrays in runs.values()], axis=0)
+    worst = np.argsort(-final_m, kind="stable")[:SHOWN_WORST]
+    for rank, v in enumerate(worst.tolist(), start=1):
+        panels.append(_Panel((v,), f"{ids[v]}: final formation error {final_m[v]:.2f} m "
+                                   f"(the worst {rank} of {len(ids)})"))
+    return panels
+
+
+def _series_figure(runs: dict[str, dict[str, np.ndarray]], spec: _SeriesSpec, panels: list[_Panel]) -> Figure:
+    first = next(iter(runs.values()))
     multi = _is_multi(runs)
     n_labels = len(runs) * len(spec.lines)
     ncol = min(len(runs), 3) if multi else n_labels
     legend_h = 0.45 + 0.2 * -(-n_labels // ncol)
-    width, height = 8.0, 1.45 * len(ids) + 0.8 + legend_h
+    width, height = 8.0, 1.45 * len(panels) + 0.8 + legend_h
     fig = _new_figure((width, height))  # fixed margins in inches: constrained layout doubles the drawing time
     fig.subplots_adjust(left=0.95 / width, right=1 - 0.2 / width, bottom=0.5 / height,
                         top=1 - legend_h / height, hspace=0.55)
-    axes = fig.subplots(len(ids), 1, sharex=True, squeeze=False)[:, 0]
+    axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
     for r, (run_label, arrays) in enumerate(runs.items()):
         idx = stride_indices(len(arrays["t_s"]))
         t = arrays["t_s"][idx]
@@ -226,15 +264,18 @@ def _series_figure(runs: dict[str, dict[str, np.ndarray]], spec: _SeriesSpec) ->
             data = arrays[line.key][idx, :, line.channel]
             color = _COLORS[r % len(_COLORS)] if multi else line.color
             label = f"{run_label}: {line.label}" if multi else line.label
-            for v, ax in enumerate(axes):
-                ax.plot(t, data[:, v], color=color, label=label, **line.style)
-    for v, ax in enumerate(axes):
+            for panel, ax in zip(panels, axes):
+                if panel.fleet:
+                    _draw_band(ax, t, data[:, list(panel.members)], color, label, line.style)
+                else:
+                    ax.plot(t, data[:, panel.members[0]], color=color, label=label, **line.style)
+    for panel, ax in zip(panels, axes):
         if spec.channel is None:
-            ax.set_title(ids[v], loc="left", fontsize=9)
+            ax.set_title(panel.title, loc="left", fontsize=9)
             ax.set_ylabel(spec.ylabel)
         else:
-            channel = str(first["command_channels"][v, spec.channel])
-            ax.set_title(f"{ids[v]}: {channel or '(no channel)'}", loc="left", fontsize=9)
+            channel = str(first["command_channels"][panel.members[0], spec.channel])
+            ax.set_title(f"{panel.title}: {channel or '(no channel)'}", loc="left", fontsize=9)
             ax.set_ylabel(_channel_label(channel))
         if spec.zero_line:
             ax.axhline(0.0, color="0.6", linewidth=0.7, zorder=0)
@@ -244,6 +285,16 @@ def _series_figure(runs: dict[str, dict[str, np.ndarray]], spec: _SeriesSpec) ->
     fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 1.0), ncol=ncol, fontsize=9,
                frameon=False)
     return fig
+
+
+def _draw_band(ax: Axes, t: np.ndarray, data: np.ndarray, color: str, label: str, style: dict[str, Any]) -> None:
+    """The median of ``data``'s columns as a line and their min-max as a band (NaN columns left out)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a sample where every vehicle is NaN stays NaN
+        median, low, high = np.nanmedian(data, axis=1), np.nanmin(data, axis=1), np.nanmax(data, axis=1)
+    ax.fill_between(t, low, high, color=color, alpha=0.2, linewidth=0.0,
+                    step="post" if style.get("drawstyle") == "steps-post" else None)
+    ax.plot(t, median, color=color, label=label, **style)
 
 
 # ---------------------------------------------------------------- trajectories
