@@ -36,6 +36,12 @@ REPLY_S = 60.0  # wall time for one command's answer to be printed
 DURATION_S = 3600.0  # sim time: the test stops the fleet once MAVProxy is done
 
 
+def both(first: str, second: str) -> str:
+    """A pattern that matches when both are printed, in either order: MAVProxy shows a mode or an arming from
+    the vehicle's HEARTBEAT, which may come before or after the COMMAND_ACK."""
+    return rf"^(?=[\s\S]*{first})(?=[\s\S]*{second})"
+
+
 class MavProxy:
     """A mavproxy.py process whose output is collected line by line."""
 
@@ -116,16 +122,16 @@ def test_mavproxy_lists_the_fence_changes_modes_arms_and_sets_parameters(tmp_pat
             east, north, _ = GEO.to_local(lat, lon)
             assert math.dist((east, north), obstacle.position_m) < 0.012
 
-        mavproxy.command("mode LOITER", r"DO_SET_MODE: ACCEPTED[\s\S]*Mode LOITER")
-        mavproxy.command("disarm", r"COMPONENT_ARM_DISARM: ACCEPTED[\s\S]*DISARMED")
-        mavproxy.command("arm throttle", r"COMPONENT_ARM_DISARM: ACCEPTED[\s\S]*\bARMED")
+        mavproxy.command("mode LOITER", both(r"DO_SET_MODE: ACCEPTED", r"Mode LOITER"))
+        mavproxy.command("disarm", both(r"COMPONENT_ARM_DISARM: ACCEPTED", r"DISARMED"))
+        mavproxy.command("arm throttle", both(r"COMPONENT_ARM_DISARM: ACCEPTED", r"\bARMED"))
         mavproxy.command("param set HOLD_GAIN 0.3", None)  # prints nothing when the vehicle takes it
         deadline = time.monotonic() + REPLY_S
         while float(mavproxy.command("param show HOLD_GAIN", r"HOLD_GAIN\s+(\S+)").group(1)) != pytest.approx(0.3):
             assert time.monotonic() < deadline, "MAVProxy never showed HOLD_GAIN 0.3"
             time.sleep(0.5)  # MAVProxy's cache takes the vehicle's PARAM_VALUE when it arrives
         mavproxy.command("param set FS_LDR_TOUT 9", r"Param write denied \(FS_LDR_TOUT\): read-only")
-        mavproxy.command("mode GUIDED", r"DO_SET_MODE: ACCEPTED[\s\S]*Mode GUIDED")
+        mavproxy.command("mode GUIDED", both(r"DO_SET_MODE: ACCEPTED", r"Mode GUIDED"))
     finally:
         if mavproxy is not None:
             mavproxy.stop()
