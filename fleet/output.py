@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -23,26 +22,50 @@ def prepare_folder(out_dir: Path) -> Path:
     return out_dir
 
 
+def _beside(path: Path) -> Path:
+    """The temporary file a writer fills before renaming it to ``path``: in the same folder, named by this
+    process, created with the umask's permissions as the file it becomes (mkstemp's are 0600)."""
+    return path.with_name(f".{path.name}.{os.getpid()}.tmp")
+
+
 def write_json_atomic(path: Path, data: Mapping[str, Any]) -> Path:
     """Write JSON to a temporary file in the same folder, then rename it into place."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    tmp = _beside(path)
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        with open(tmp, "w", encoding="utf-8") as fh:
             json.dump(data, fh, indent=2, sort_keys=False)
             fh.write("\n")
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
     return path
 
 
+# zlib's fastest level: a 63-vehicle 80 s trajectory (98 MB of arrays) took 1.5 s to write at it against
+# 4.9 s at numpy's savez_compressed's default, for a file 5 % larger (50.5 MB against 48.1 MB)
+TRAJECTORY_COMPRESSLEVEL = 1
+
+
 def write_trajectory(path: Path, trajectory: Mapping[str, np.ndarray]) -> Path:
+    """``trajectory`` as an .npz (what numpy.load reads: a zip of .npy files, deflated), written to a temporary
+    file in the same folder and renamed into place, so that an interrupted write leaves no partial file."""
+    import zipfile
+
     import numpy as np  # here: `fleet --help` and the commands that write no trajectory need no numpy
 
-    np.savez_compressed(path, **trajectory)
+    tmp = _beside(path)
+    try:
+        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=TRAJECTORY_COMPRESSLEVEL) as zf:
+            for name, values in trajectory.items():
+                with zf.open(f"{name}.npy", "w", force_zip64=True) as member:
+                    np.lib.format.write_array(member, np.asanyarray(values), allow_pickle=False)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     return path
 
 
