@@ -35,7 +35,7 @@ MAX_POINTS_PER_LINE = 2000
 DPI = 110
 # A fleet of more vehicles than STACKED_VEHICLES_MAX gets, in each time-series figure, one panel per vehicle
 # kind (the median and the min-max band over its vehicles) and the SHOWN_WORST vehicles of the largest final
-# formation error, not a panel per vehicle (63 vehicles made figures 10,208 pixels high, 22 s to draw).
+# formation error, not a panel per vehicle (63 vehicles made figures 10,208 pixels high, 20 s to draw).
 STACKED_VEHICLES_MAX = 12
 SHOWN_WORST = 6
 FIGURE_STEMS = (
@@ -216,7 +216,7 @@ def _channel_label(name: str) -> str:
 
 
 @dataclass(frozen=True)
-class _Panel:
+class SeriesPanel:
     """One subplot of a time-series figure: a vehicle, or every vehicle of a kind (``title`` names them)."""
 
     members: tuple[int, ...]
@@ -224,29 +224,29 @@ class _Panel:
     fleet: bool = False
 
 
-def series_panels(runs: Mapping[str, Mapping[str, np.ndarray]]) -> list[_Panel]:
+def series_panels(runs: Mapping[str, Mapping[str, np.ndarray]]) -> list[SeriesPanel]:
     """The subplots of every time-series figure: one per vehicle, or past STACKED_VEHICLES_MAX vehicles one
     per kind and the SHOWN_WORST vehicles of the largest final formation error (in any of ``runs``; a
     vehicle with none, NaN, counts as the worst), worst first."""
     first = next(iter(runs.values()))
     ids = [str(v) for v in first["vehicle_ids"]]
     if len(ids) <= STACKED_VEHICLES_MAX:
-        return [_Panel((v,), ids[v]) for v in range(len(ids))]
+        return [SeriesPanel((v,), ids[v]) for v in range(len(ids))]
     kinds = [str(k) for k in first["vehicle_kinds"]]
     panels = []
     for kind in dict.fromkeys(kinds):
         members = tuple(v for v, k in enumerate(kinds) if k == kind)
-        panels.append(_Panel(members, f"all {len(members)} {kind}: median, min-max band", fleet=True))
+        panels.append(SeriesPanel(members, f"all {len(members)} {kind}: median, min-max band", fleet=True))
     final_m = np.max([np.nan_to_num(np.hypot(*arrays["formation_error_xy_m"][-1].T), nan=np.inf)
                       for arrays in runs.values()], axis=0)
     worst = np.argsort(-final_m, kind="stable")[:SHOWN_WORST]
     for rank, v in enumerate(worst.tolist(), start=1):
-        panels.append(_Panel((v,), f"{ids[v]}: final formation error {final_m[v]:.2f} m "
+        panels.append(SeriesPanel((v,), f"{ids[v]}: final formation error {final_m[v]:.2f} m "
                                    f"(the worst {rank} of {len(ids)})"))
     return panels
 
 
-def _series_figure(runs: dict[str, dict[str, np.ndarray]], spec: _SeriesSpec, panels: list[_Panel]) -> Figure:
+def _series_figure(runs: dict[str, dict[str, np.ndarray]], spec: _SeriesSpec, panels: list[SeriesPanel]) -> Figure:
     first = next(iter(runs.values()))
     multi = _is_multi(runs)
     n_labels = len(runs) * len(spec.lines)
