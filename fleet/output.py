@@ -70,9 +70,16 @@ def write_trajectory(path: Path, trajectory: Mapping[str, np.ndarray]) -> Path:
 
 
 def write_pictures(out_dir: Path, trajectory: Mapping[str, np.ndarray], first_figure_number: int) -> list[Path]:
-    """The paper's seven figures for this run and its rerun recording."""
-    from gcs.report.figures import draw_run_figures
+    """The paper's seven figures for this run and its rerun recording, with a progress bar over the eight
+    files (a large fleet's take seconds)."""
+    from fleet.progress import ProgressBar
+    from gcs.report.figures import FIGURE_STEMS, draw_run_figures
     from gcs.report.rerun_recording import write_rerun_recording
 
-    figures = draw_run_figures(trajectory, out_dir, first_figure_number)
-    return [*figures, write_rerun_recording(trajectory, out_dir / "recording.rrd")]
+    files = len(FIGURE_STEMS) + 1
+    with ProgressBar("figures", unit="file") as bar:
+        figures = draw_run_figures(trajectory, out_dir, first_figure_number,
+                                   progress=lambda done, _figures: bar.update(done, files))
+        recording = write_rerun_recording(trajectory, out_dir / "recording.rrd")
+        bar.update(files, files)
+    return [*figures, recording]

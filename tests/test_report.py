@@ -98,6 +98,12 @@ def test_draw_run_figures_writes_seven_pngs(tmp_path: Path, trajectory: dict[str
     assert_valid_pngs(paths)
 
 
+def test_drawing_reports_its_progress_figure_by_figure(tmp_path: Path, trajectory: dict[str, np.ndarray]) -> None:
+    calls: list[tuple[int, int]] = []
+    paths = draw_run_figures(trajectory, tmp_path, progress=lambda done, total: calls.append((done, total)))
+    assert calls == [(k, len(FIGURE_STEMS)) for k in range(1, len(paths) + 1)] and len(paths) == len(FIGURE_STEMS)
+
+
 def test_draw_run_figures_from_npz_numbered_for_case2(tmp_path: Path, trajectory: dict[str, np.ndarray]) -> None:
     np.savez_compressed(tmp_path / "trajectory.npz", **trajectory)
     with np.load(tmp_path / "trajectory.npz") as npz:

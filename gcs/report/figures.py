@@ -7,7 +7,7 @@ opened and the global pyplot state is left untouched.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -107,9 +107,10 @@ def figure_names(first_figure_number: int) -> list[str]:
 
 
 def draw_run_figures(trajectory: Mapping[str, np.ndarray], out_dir: Path,
-                     first_figure_number: int = 3) -> list[Path]:
-    """Draw the seven paper figures for one run into ``out_dir``; return the written paths."""
-    return _draw_all({"": load_trajectory(trajectory)}, Path(out_dir), first_figure_number)
+                     first_figure_number: int = 3, progress: Callable[[int, int], None] | None = None) -> list[Path]:
+    """Draw the seven paper figures for one run into ``out_dir``; return the written paths. ``progress``, when
+    given, is called with (figures written, seven) after each."""
+    return _draw_all({"": load_trajectory(trajectory)}, Path(out_dir), first_figure_number, progress)
 
 
 def draw_comparison_figures(runs: Mapping[str, Mapping[str, np.ndarray]], out_dir: Path,
@@ -180,7 +181,8 @@ _SERIES_SPECS = (
 )
 
 
-def _draw_all(runs: dict[str, dict[str, np.ndarray]], out_dir: Path, first: int) -> list[Path]:
+def _draw_all(runs: dict[str, dict[str, np.ndarray]], out_dir: Path, first: int,
+              progress: Callable[[int, int], None] | None = None) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     panels = series_panels(runs)
     paths = []
@@ -188,6 +190,8 @@ def _draw_all(runs: dict[str, dict[str, np.ndarray]], out_dir: Path, first: int)
         fig = _trajectory_figure(runs) if spec is None else _series_figure(runs, spec, panels)
         fig.savefig(out_dir / name, dpi=DPI)
         paths.append(out_dir / name)
+        if progress is not None:
+            progress(len(paths), len(FIGURE_STEMS))
     return paths
 
 
