@@ -34,6 +34,7 @@ from comms.zenoh_bus import ZenohBus
 from gcs.build import leader_trajectory
 from gcs.fence_history import FenceHistory
 from gcs.recorder import RecordedVehicle
+from gcs.silence import EXIT_UNREACHABLE
 from gcs.view_command import outputs_of, view_subscriptions
 from scenario.errors import FleetError
 from scenario.offsets import OffsetFrame
@@ -41,7 +42,6 @@ from scenario.schema import Scenario, load_scenario
 
 APPLICATION_ID = "uavusv_fleet"
 FLUSH_PERIOD_S = 0.2  # wall time between sends to the viewer: a fifth of a second of lag, one call per entity
-EXIT_UNREACHABLE = 3
 
 
 def scene_extent_m(scenario: Scenario) -> np.ndarray:
