@@ -9,13 +9,14 @@ controllers keep their radii at the hand points (the paper's controlled point,
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
 from collections.abc import Iterator
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 PAIR_CHUNK_ELEMENTS = 4_000_000  # samples x vessel pairs computed at once (32 MB a float64 array)
+
 
 @dataclass(frozen=True, slots=True)
 class SafetyRadii:
