@@ -25,6 +25,15 @@ def rk4_step(f, t_s: float, x: np.ndarray, u: np.ndarray, w_start: np.ndarray, w
     return x + (dt_s / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
+@njit(cache=True, inline="always")
+def rk4_step_rows(f, t_s: float, states: np.ndarray, commands: np.ndarray, w_start: np.ndarray,
+                  w_mid: np.ndarray, w_end: np.ndarray, p: np.ndarray, dt_s: float) -> None:
+    """:func:`rk4_step` of every row of ``states`` (one vehicle each, stepped in place) with its row of
+    ``commands``, under one disturbance and one set of parameters: one call for a fleet's vehicles of a kind."""
+    for i in range(states.shape[0]):
+        states[i] = rk4_step(f, t_s, states[i], commands[i], w_start, w_mid, w_end, p, dt_s)
+
+
 @njit  # not cached: each caller's model is a new function type, so every process added an entry to the cache
 def integrate(f, t0_s: float, x0: np.ndarray, u: np.ndarray, w: np.ndarray, p: np.ndarray, dt_s: float,
               steps: int) -> np.ndarray:

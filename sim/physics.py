@@ -4,6 +4,10 @@ Each :meth:`step` applies the newest actuator command of each vehicle (an
 actuator with no new command holds its last one, and the miss is counted),
 saturates it to the actuator limits, integrates one control period in
 ``substeps`` RK4 steps, and returns the state messages stamped with the new time.
+The vehicles of a kind that share their plant parameters and disturbance are
+stepped together (:class:`PlantBatch`): their states and held commands are rows
+of two arrays, and one compiled call steps them all, vehicle by vehicle with
+the same equations (a call per vehicle cost more than the step itself).
 
 Bad commands, the last line of defence behind the wire's checks: a finite
 value beyond its actuator's limits is saturated to the limit (as an actuator
@@ -30,10 +34,10 @@ from comms import keys
 from comms.frames import wrap_angle_rad
 from comms.messages import ActuatorCommand, Message, UavStateMsg, UsvStateMsg
 from sim.disturbances import zero
-from sim.uav import UavParams, UavState, uav_rk4_step
-from sim.usv import UsvParams, UsvState, usv_rk4_step
+from sim.uav import UavParams, UavState, uav_rk4_steps
+from sim.usv import UsvParams, UsvState, usv_rk4_steps
 
-_STEPPERS = {"usv": usv_rk4_step, "uav": uav_rk4_step}
+_STEPPERS = {"usv": usv_rk4_steps, "uav": uav_rk4_steps}
 _DISTURBANCE_DIMS = {"usv": 2, "uav": 3}
 
 
@@ -47,7 +51,10 @@ class ActuatorLimits:
 
 
 class SimVehicle:
-    """One simulated vehicle: its state, plant parameters, actuator limits and held command."""
+    """One simulated vehicle: its state, plant parameters, actuator limits and held command.
+
+    ``state`` and the held command are arrays that a :class:`PlantBatch` turns into rows of its own
+    (views), so both are written in place, never rebound."""
 
     def __init__(self, sysid: int, kind: str, state: tuple, params: UsvParams | UavParams,
                  limits: ActuatorLimits, command: tuple[float, ...], key: str,
@@ -63,7 +70,6 @@ class SimVehicle:
         self._command_array = np.array(self.command, dtype=np.float64)
         self.key = key
         self.disturbance = disturbance if disturbance is not None else zero(_DISTURBANCE_DIMS[kind])
-        self.stepper = _STEPPERS[kind]
         self.fresh = False
         self.missed_commands = 0
         self.saturated_commands = 0
@@ -75,9 +81,13 @@ class SimVehicle:
     def hold(self, command: tuple[float, ...]) -> bool:
         """Saturate and hold a new actuator command; False (and the last one kept) if it is refused:
         a channel count other than this vehicle's, or a value that is not finite."""
-        if len(command) != len(self.command) or not all(math.isfinite(v) for v in command):
+        if len(command) != len(self.command):
             self.rejected_commands += 1
             return False
+        for value in command:
+            if not math.isfinite(value):
+                self.rejected_commands += 1
+                return False
         clamped = self.limits.clamp(command)
         if clamped != tuple(command):
             self.saturated_commands += 1
@@ -86,7 +96,7 @@ class SimVehicle:
 
     def _set(self, command: tuple[float, ...]) -> None:
         self.command = command
-        self._command_array = np.array(self.command, dtype=np.float64)
+        self._command_array[:] = command
 
     def check_timeout(self, now_s: float, timeout_s: float) -> None:
         """Go idle once no command has come for ``timeout_s`` (once per silence)."""
@@ -95,26 +105,58 @@ class SimVehicle:
             self.actuator_timeouts += 1
             self._set(self.idle_command)
 
-    def warm_up(self, t_s: float) -> None:
-        """Run the stepper once on a copy of the state (loads it from numba's cache)."""
-        w = self.disturbance(t_s)
-        self.stepper(t_s, self.state.copy(), self._command_array, w, w, w, self.packed_params, 0.0)
-
-    def advance(self, t_s: float, dt_s: float) -> None:
-        """One RK4 step with the held command and the disturbance sampled where RK4 needs it."""
-        w = self.disturbance
-        self.state = self.stepper(t_s, self.state, self._command_array, w(t_s), w(t_s + 0.5 * dt_s),
-                                  w(t_s + dt_s), self.packed_params, dt_s)
-
     def named_state(self) -> UsvState | UavState:
         values = self.state.tolist()
         return UsvState(*values) if self.kind == "usv" else UavState(*values)
+
+
+class PlantBatch:
+    """Vehicles of one kind with the same plant parameters and disturbance, stepped by one compiled call.
+
+    Takes over each member's ``state`` and held command as a row of its own arrays (the members keep
+    views of their rows)."""
+
+    def __init__(self, members: list[SimVehicle]) -> None:
+        first = members[0]
+        self.members = members
+        self.stepper = _STEPPERS[first.kind]
+        self.disturbance = first.disturbance
+        self.params = first.packed_params
+        self.states = np.array([v.state for v in members], dtype=np.float64)
+        self.commands = np.array([v._command_array for v in members], dtype=np.float64)
+        for row, v in enumerate(members):
+            v.state = self.states[row]
+            v._command_array = self.commands[row]
+
+    @staticmethod
+    def key(v: SimVehicle) -> tuple:
+        """What vehicles must share to be stepped together."""
+        return (v.kind, id(v.disturbance), tuple(v.packed_params.tolist()))
+
+    def warm_up(self, t_s: float) -> None:
+        """Run the stepper once on copies of the states (loads it from numba's cache)."""
+        w = self.disturbance(t_s)
+        self.stepper(t_s, self.states.copy(), self.commands, w, w, w, self.params, 0.0)
+
+    def advance(self, t_s: float, dt_s: float) -> None:
+        """One RK4 step of every member with its held command and the disturbance sampled where RK4 needs it."""
+        w = self.disturbance
+        self.stepper(t_s, self.states, self.commands, w(t_s), w(t_s + 0.5 * dt_s), w(t_s + dt_s), self.params, dt_s)
+
+
+def plant_batches(vehicles: list[SimVehicle]) -> list[PlantBatch]:
+    """The vehicles grouped by :meth:`PlantBatch.key`, in the order each group first appears."""
+    groups: dict[tuple, list[SimVehicle]] = {}
+    for v in vehicles:
+        groups.setdefault(PlantBatch.key(v), []).append(v)
+    return [PlantBatch(members) for members in groups.values()]
 
 
 class Physics:
     def __init__(self, vehicles: list[SimVehicle], dt_s: float, substeps: int, fleet_id: str, t0_s: float = 0.0,
                  actuator_timeout_s: float | None = None) -> None:
         self.vehicles = {v.sysid: v for v in vehicles}
+        self.batches = plant_batches(vehicles)
         self.actuator_timeout_s = actuator_timeout_s
         for v in vehicles:
             v.last_command_s = t0_s  # the initial command counts as given at the start
@@ -127,8 +169,8 @@ class Physics:
 
     def warm_up(self) -> None:
         """Load the compiled kernels (from numba's cache) before the clock starts."""
-        for v in self.vehicles.values():
-            v.warm_up(self.time_s)
+        for batch in self.batches:
+            batch.warm_up(self.time_s)
 
     def actuator_timeouts(self) -> dict[str, int]:
         """Per sysid (as text, for JSON): how often its actuators went idle for want of a command."""
@@ -156,8 +198,9 @@ class Physics:
                 if self.actuator_timeout_s is not None:
                     v.check_timeout(self.time_s, self.actuator_timeout_s)
             v.fresh = False
-            for k in range(self.substeps):
-                v.advance(self.time_s + k * h, h)
+        for k in range(self.substeps):
+            for batch in self.batches:
+                batch.advance(self.time_s + k * h, h)
         self.tick += 1
         self.time_s = self.tick * self.dt_s
         return self.states()

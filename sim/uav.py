@@ -16,7 +16,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from sim.integrators import rk4_step
+from sim.integrators import rk4_step, rk4_step_rows
 
 
 class UavState(NamedTuple):
@@ -102,3 +102,10 @@ def uav_rk4_step(t_s: float, x: np.ndarray, u: np.ndarray, w_start: np.ndarray, 
                  w_end: np.ndarray, p: np.ndarray, dt_s: float) -> np.ndarray:
     """One RK4 step of the UAV model."""
     return rk4_step(uav_derivative, t_s, x, u, w_start, w_mid, w_end, p, dt_s)
+
+
+@njit(cache=True)
+def uav_rk4_steps(t_s: float, states: np.ndarray, commands: np.ndarray, w_start: np.ndarray, w_mid: np.ndarray,
+                  w_end: np.ndarray, p: np.ndarray, dt_s: float) -> None:
+    """One RK4 step of every UAV in ``states`` (a row each, in place), each with its row of ``commands``."""
+    rk4_step_rows(uav_derivative, t_s, states, commands, w_start, w_mid, w_end, p, dt_s)

@@ -13,7 +13,8 @@ from numba import njit
 from comms.messages import ActuatorCommand, UsvStateMsg
 from sim.integrators import integrate
 from sim.physics import ActuatorLimits, Physics, SimVehicle, initial_uav_state, initial_usv_state
-from sim.uav import UavState, uav_derivative
+from sim.disturbances import sinusoid
+from sim.uav import UavState, uav_derivative, uav_rk4_step
 from sim.usv import UsvState, usv_derivative, usv_rk4_step
 
 DT_S = 0.01  # case1.toml: control_rate_hz = 100, physics_substeps = 1
@@ -178,6 +179,53 @@ def test_physics_step_integrates_the_plant_with_the_command(usv_params):
         (x.x_m, x.y_m, x.surge_m_s, x.sway_m_s, x.yaw_rate_rad_s), abs=1e-15)
     assert out.yaw_rad == pytest.approx(x.yaw_rad, abs=1e-15)
     assert out.time_s == pytest.approx(DT_S, abs=1e-15)
+
+
+def test_vehicles_stepped_together_match_each_stepped_alone(usv_params, uav_params):
+    """Physics steps the vehicles that share a kind, parameters and disturbance in one call (PlantBatch):
+    each must end exactly where stepping it alone with its kind's single-vehicle RK4 puts it, whatever
+    its batch (three USVs under one disturbance, one USV under another, two UAVs), over 20 steps of
+    commands that differ per vehicle, some saturated, and one vehicle that gets no commands at all."""
+    usv_sea = sinusoid((0.3, -0.2), (0.5, 0.8), (0.1, 1.0))
+    usv_other = sinusoid((0.1, 0.1), (1.5, 0.2), (0.0, 0.0))
+    uav_wind = sinusoid((0.2, 0.1, -0.1), (0.4, 0.6, 0.9), (0.0, 0.5, 1.0))
+    uav_limits = ActuatorLimits((0.0, -100.0, -100.0, -50.0), (500.0, 100.0, 100.0, 50.0))
+    plan = [("usv", usv_sea), ("uav", uav_wind), ("usv", usv_sea), ("usv", usv_other), ("usv", usv_sea),
+            ("uav", uav_wind)]
+    vehicles, alone = [], {}
+    for sysid, (kind, disturbance) in enumerate(plan, start=1):
+        if kind == "usv":
+            state, limits, idle = initial_usv_state(2.0 * sysid, -1.0 * sysid, 0.2 * sysid), _limits(), (0.0, 0.0)
+        else:
+            state, limits, idle = initial_uav_state(1.0 * sysid, 0.5, 8.0, 0.1 * sysid), uav_limits, (0.0,) * 4
+        params = usv_params if kind == "usv" else uav_params
+        vehicles.append(SimVehicle(sysid, kind, state, params, limits, idle, f"fleet/test/{sysid}/state", disturbance))
+        alone[sysid] = (kind, np.array(state, dtype=np.float64), params.packed(), disturbance, limits, idle)
+    node = Physics(vehicles, dt_s=DT_S, substeps=2, fleet_id="test")
+    assert sorted(len(b.members) for b in node.batches) == [1, 2, 3]
+    held = {sysid: alone[sysid][5] for sysid in alone}
+    h = DT_S / 2
+    for k in range(20):
+        t = k * DT_S
+        commands = []
+        for sysid, (kind, *_rest) in alone.items():
+            if sysid == 3:
+                continue  # never commanded: holds its idle command
+            values = (40.0 * math.sin(t + sysid), 500.0 * math.cos(t)) if kind == "usv" else (
+                24.0 + sysid, 0.01 * sysid, -0.02, 150.0 * math.sin(t))  # 500 N m and 150 N m saturate
+            commands.append(ActuatorCommand(sysid, t, values))
+            held[sysid] = alone[sysid][4].clamp(values)
+        out = dict((msg.sysid, msg) for _, msg in node.step(commands))
+        for sysid, (kind, x, p, w, _limits_of, _idle) in alone.items():
+            stepper = usv_rk4_step if kind == "usv" else uav_rk4_step
+            u = np.array(held[sysid], dtype=np.float64)
+            for sub in range(2):
+                ts = t + sub * h
+                x = stepper(ts, x, u, w(ts), w(ts + 0.5 * h), w(ts + h), p, h)
+            alone[sysid] = (kind, x, p, w, _limits_of, _idle)
+            assert np.array_equal(node.vehicles[sysid].state, x), f"vehicle {sysid} after step {k + 1}"
+        assert out[1].time_s == pytest.approx((k + 1) * DT_S, abs=1e-15)
+    assert node.vehicles[3].missed_commands == 20 and node.vehicles[1].saturated_commands == 20
 
 
 def test_physics_clamps_uav_thrust_to_its_floor(uav_params):
