@@ -16,6 +16,7 @@ from comms.mavlink_frames import Carry
 from comms.messages import Message
 from comms.wire import PHYSICS_SYSID, RECORDER_SYSID, FleetWire
 from fleet.build import ground_control_for, physics_for, vehicle_for
+from fleet.gc_pacing import young_collections_rarer
 from fleet.neighbourhood import NARROW_FROM_VEHICLES, Neighbourhood, reach_margin_m
 from fleet.options import RunOptions
 from fleet.tick import FleetTick, Inbox, publish_all
@@ -61,11 +62,12 @@ def run_in_memory(scenario: Scenario, options: RunOptions, duration_s: float | N
     stopped, interrupted = None, False
     t = physics.time_s
     try:
-        for k in range(ticks):
-            t = physics.time_s
-            fleet.step(t, last=k == ticks - 1)
-            if progress is not None and (k % report_every == 0 or k == ticks - 1):
-                progress(k + 1, ticks)
+        with young_collections_rarer():
+            for k in range(ticks):
+                t = physics.time_s
+                fleet.step(t, last=k == ticks - 1)
+                if progress is not None and (k % report_every == 0 or k == ticks - 1):
+                    progress(k + 1, ticks)
     except KeyboardInterrupt:
         stopped, interrupted = f"interrupted (Ctrl-C) at t = {t:g} s", True
     except Exception as exc:  # the run so far is kept and judged incomplete; the traceback goes to the log
