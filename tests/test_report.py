@@ -17,6 +17,7 @@ from gcs.report.figures import (
     figure_names,
     series_panels,
     stride_indices,
+    trajectory_legend,
 )
 from gcs.report.rerun_recording import write_rerun_recording
 from rrd_helpers import blueprint_columns, blueprint_value, latest_at, timed_rows
@@ -169,6 +170,20 @@ def test_a_large_fleet_gets_its_kinds_and_its_worst_vehicles(tmp_path: Path) -> 
         assert_valid_pngs(paths)
         heights[name] = mpimg.imread(paths[1]).shape[0]
     assert heights["large"] < heights["small"]
+
+
+def test_a_large_fleets_trajectories_are_told_apart_by_kind_not_by_vehicle() -> None:
+    """Past STACKED_VEHICLES_MAX vehicles the trajectory figure's legend names each kind with its count (no
+    entry a vehicle, no snapshots); a small fleet keeps an entry a vehicle and its formation snapshots."""
+    large = make_trajectory(n_samples=120, n_usv=39)
+    labels = [h.get_label() for h in trajectory_legend({"": large})]
+    assert labels[:2] == ["1 UAV", "39 USVs"]
+    assert "formation snapshot" not in labels and not any(label.startswith("usv") for label in labels)
+    assert {"leader", "start", "end", "obstacle"} <= set(labels)
+    small = make_trajectory(n_samples=120, n_usv=STACKED_VEHICLES_MAX - 1)
+    labels = [h.get_label() for h in trajectory_legend({"": small})]
+    assert labels[:STACKED_VEHICLES_MAX] == [str(v) for v in small["vehicle_ids"]]
+    assert "formation snapshot" in labels
 
 
 def test_stride_downsampling_keeps_raw_samples() -> None:

@@ -29,6 +29,7 @@ __all__ = [
     "load_trajectory",
     "series_panels",
     "stride_indices",
+    "trajectory_legend",
 ]
 
 MAX_POINTS_PER_LINE = 2000
@@ -36,8 +37,12 @@ DPI = 110
 # A fleet of more vehicles than STACKED_VEHICLES_MAX gets, in each time-series figure, one panel per vehicle
 # kind (the median and the min-max band over its vehicles) and the SHOWN_WORST vehicles of the largest final
 # formation error, not a panel per vehicle (63 vehicles made figures 10,208 pixels high, 20 s to draw).
+# The trajectory figure of such a fleet colours each path by its kind, with one legend entry a kind, and
+# leaves out the snapshots between start and end (152 vehicles made a legend taller than the plot, and a
+# star of snapshot lines through the fleet).
 STACKED_VEHICLES_MAX = 12
 SHOWN_WORST = 6
+_KIND_COLORS = {"uav": "tab:red", "usv": "tab:blue"}
 FIGURE_STEMS = (
     "trajectories",
     "velocity_longitudinal",
@@ -322,7 +327,7 @@ def _trajectory_figure(runs: dict[str, dict[str, np.ndarray]]) -> Figure:
         ax.margins(0.0)
         if label:
             ax.set_title(label)
-    handles = _trajectory_legend(runs)
+    handles = trajectory_legend(runs)
     if wide:
         fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 6), fontsize=9)
     else:
@@ -347,19 +352,33 @@ def _xy_extent(runs: Iterable[dict[str, np.ndarray]], pad: float = 0.06) -> tupl
     return lo[0] - margin, hi[0] + margin, lo[1] - margin, hi[1] + margin
 
 
+def _is_large(arrays: Mapping[str, np.ndarray]) -> bool:
+    return len(arrays["vehicle_ids"]) > STACKED_VEHICLES_MAX
+
+
+def _path_colors(arrays: Mapping[str, np.ndarray]) -> list[str]:
+    """A colour per vehicle: its own in a small fleet, its kind's in a large one."""
+    if _is_large(arrays):
+        return [_KIND_COLORS.get(str(k), "tab:gray") for k in arrays["vehicle_kinds"]]
+    return [_COLORS[v % len(_COLORS)] for v in range(len(arrays["vehicle_ids"]))]
+
+
 def _trajectory_panel(ax: Axes, arrays: dict[str, np.ndarray]) -> None:
-    """x-y paths, leader, start/end markers, obstacles with R_olo/R_ohi and formation snapshots."""
+    """x-y paths, leader, start/end markers, obstacles with R_olo/R_ohi and, in a small fleet, formation
+    snapshots; a large fleet's paths are thinner, and its leader is drawn over them."""
     idx = stride_indices(len(arrays["t_s"]))
     pos = arrays["position_m"][:, :, :2]
     leader = arrays["leader_position_m"]
-    ax.plot(leader[idx, 0], leader[idx, 1], "k--", linewidth=1.2, zorder=2)
-    for v in range(pos.shape[1]):
-        color = _COLORS[v % len(_COLORS)]
-        ax.plot(pos[idx, v, 0], pos[idx, v, 1], color=color, linewidth=1.4, zorder=3)
-        ax.plot(*pos[0, v], "o", color=color, markersize=6, zorder=4)
-        ax.plot(*pos[-1, v], "s", color=color, markersize=6, zorder=4)
+    large = _is_large(arrays)
+    line_w, marker, alpha = (0.7, 3.0, 0.7) if large else (1.4, 6.0, 1.0)
+    ax.plot(leader[idx, 0], leader[idx, 1], "k--", linewidth=1.2, zorder=8 if large else 2)
+    for v, color in enumerate(_path_colors(arrays)):
+        ax.plot(pos[idx, v, 0], pos[idx, v, 1], color=color, linewidth=line_w, alpha=alpha, zorder=3)
+        ax.plot(*pos[0, v], "o", color=color, markersize=marker, zorder=4)
+        ax.plot(*pos[-1, v], "s", color=color, markersize=marker, zorder=4)
     _draw_obstacles(ax, arrays)
-    _draw_snapshots(ax, arrays)
+    if not large:
+        _draw_snapshots(ax, arrays)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_aspect("equal", adjustable="datalim")
@@ -418,16 +437,24 @@ def _draw_ring(ax: Axes, xy: np.ndarray, members: np.ndarray, linestyle: str) ->
     ax.plot(loop[:, 0], loop[:, 1], color="0.35", linewidth=0.9, linestyle=linestyle, zorder=6)
 
 
-def _trajectory_legend(runs: dict[str, dict[str, np.ndarray]]) -> list[Line2D]:
+def trajectory_legend(runs: Mapping[str, Mapping[str, np.ndarray]]) -> list[Line2D]:
+    """An entry per vehicle in a small fleet, per kind (with its count) in a large one; then the markers."""
     arrays = next(iter(runs.values()))
-    handles = [Line2D([], [], color=_COLORS[v % len(_COLORS)], linewidth=1.4, label=str(vid))
-               for v, vid in enumerate(arrays["vehicle_ids"])]
+    if _is_large(arrays):
+        kinds = [str(k) for k in arrays["vehicle_kinds"]]
+        handles = [Line2D([], [], color=_KIND_COLORS.get(kind, "tab:gray"), linewidth=1.4,
+                          label=f"{kinds.count(kind)} {kind.upper()}{'' if kinds.count(kind) == 1 else 's'}")
+                   for kind in sorted(set(kinds))]
+    else:
+        handles = [Line2D([], [], color=color, linewidth=1.4, label=str(vid))
+                   for vid, color in zip(arrays["vehicle_ids"], _path_colors(arrays))]
     handles += [
         Line2D([], [], color="k", linestyle="--", label="leader"),
         Line2D([], [], color="0.4", marker="o", linestyle="", label="start"),
         Line2D([], [], color="0.4", marker="s", linestyle="", label="end"),
-        Line2D([], [], color="0.35", linewidth=0.9, label="formation snapshot"),
     ]
+    if not _is_large(arrays):
+        handles.append(Line2D([], [], color="0.35", linewidth=0.9, label="formation snapshot"))
     if len(arrays["obstacles_xy_m"]):
         handles += [
             Line2D([], [], color="k", marker="x", linestyle="", label="obstacle"),
