@@ -150,3 +150,19 @@ def test_agreement_check_catches_a_small_equation_error(monkeypatch: pytest.Monk
     monkeypatch.setattr(naive_fleet, "usv_derivative", without_coupling)
     d = agreement.deviations(load_scenario(agreement.write_close_quarters(tmp_path)))
     assert not d["agrees"], d
+
+
+def test_loop_cpu_times_the_checkout_it_is_given(tmp_path: Path) -> None:
+    """benchmarks/loop_cpu.py prints one positive CPU time per tick, for this checkout and, with --checkout,
+    for the project of another root (here a copy that says where it was imported from)."""
+    done = subprocess.run([sys.executable, str(BENCHMARKS / "loop_cpu.py"), "--vessels", "2", "--duration", "0.1"],
+                          cwd=REPO_ROOT, capture_output=True, text=True, timeout=TIMEOUT_S)
+    assert done.returncode == 0, done.stderr
+    assert float(done.stdout) > 0.0
+    other = tmp_path / "other"
+    (other / "fleet").mkdir(parents=True)
+    (other / "fleet" / "__init__.py").write_text("raise ImportError('fleet from the other checkout')\n")
+    done = subprocess.run([sys.executable, str(BENCHMARKS / "loop_cpu.py"), "--vessels", "2", "--duration", "0.1",
+                           "--checkout", str(other)], cwd=REPO_ROOT, capture_output=True, text=True,
+                          timeout=TIMEOUT_S)
+    assert done.returncode != 0 and "fleet from the other checkout" in done.stderr
