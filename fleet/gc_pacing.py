@@ -7,7 +7,8 @@ collected 464 times, 42 of them the middle generation and once the whole heap (n
 every node): 0.33 s of its 5.1 s of CPU. With :data:`YOUNG_THRESHOLD` it collected once, in 0.001 s
 (gc.callbacks over the same loop; Case 1's collected 5 times at the default, in no measurable time).
 Cycles, which the loop does not make, are still collected, only later. The fleet's processes are left at
-the default: over a lockstep Case 1 run a vehicle process collected only while it started.
+the default: over a lockstep Case 1 run of 10 s a vehicle process collected only while it started, and the
+physics spent 0.15 s of its 1.8 s of CPU collecting, 0.13 s with the threshold raised.
 """
 
 from __future__ import annotations
