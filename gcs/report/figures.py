@@ -10,7 +10,7 @@ import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -200,7 +200,7 @@ def _draw_all(runs: dict[str, dict[str, np.ndarray]], out_dir: Path, first: int,
     return paths
 
 
-def _new_figure(size: tuple[float, float], layout: str | None = None) -> Figure:
+def _new_figure(size: tuple[float, float], layout: Literal["constrained", "tight"] | None = None) -> Figure:
     fig = Figure(figsize=size, layout=layout)
     FigureCanvasAgg(fig)
     return fig
