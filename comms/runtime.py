@@ -3,12 +3,14 @@ signing (the key of its ``--signing`` flags, see comms.signing_key), its
 heartbeat, and a clean stop on SIGINT/SIGTERM.
 
 Each process's ``main`` parses its flags (with :func:`comms.network.add_network_arguments`),
-opens a :class:`ProcessBus` and runs its loop until :attr:`ProcessBus.stopping`.
+opens a :class:`ProcessBus`, runs its loop until :attr:`ProcessBus.stopping` and prints its closing
+report (:func:`print_closing_report`) before the bus closes.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import signal
 import threading
 import time
@@ -33,6 +35,15 @@ HEARTBEAT_PERIOD_S = 1.0
 
 VEHICLE_DEADLINE_MS = 500.0
 PHYSICS_DEADLINE_MS = 2 * VEHICLE_DEADLINE_MS  # a vehicle that waited its whole deadline still makes the tick
+
+
+def print_closing_report(report: Mapping[str, object]) -> None:
+    """The process's closing report, one JSON line on stdout: what the launcher waits for and puts in
+    metrics.json. Printed once the loop is over and before the bus and its Zenoh session close, since the
+    close can take longer than the launcher waits: under load a physics process ended its loop at the stop
+    (its last state is in the tlog), then printed nothing in the launcher's 10 s, and a finished run lost
+    its counters. The launcher kills a process that reported and then does not exit."""
+    print(json.dumps(report), flush=True)
 
 
 def add_clock_arguments(parser: argparse.ArgumentParser, waits_for: str,

@@ -15,7 +15,6 @@ circles the fence (each its own R_olo), announced on the first tick or, joining 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import time
 
@@ -24,7 +23,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 from comms import keys
 from comms.messages import ObstacleSet, UavStateMsg, UsvStateMsg
 from comms.mission_protocol import FenceUploader
-from comms.runtime import MAV_STATE_ACTIVE, ProcessBus
+from comms.runtime import MAV_STATE_ACTIVE, ProcessBus, print_closing_report
 from comms.schedule import tick_of
 from comms.validation import MessageBounds, RejectedMessage, check
 from comms.wire import GCS_SYSID
@@ -154,6 +153,6 @@ def start(args: argparse.Namespace) -> int:
                         proc.bus.publish(key, msg)
                 next_tick += 1
             uploads.service()
-    print(json.dumps({"process": "gcs", "ticks_streamed": next_tick, "transport": proc.bus.totals(),
-                      "signing": proc.signing_report()}), flush=True)  # the closing report the launcher waits for
+        print_closing_report({"process": "gcs", "ticks_streamed": next_tick, "transport": proc.bus.totals(),
+                              "signing": proc.signing_report()})
     return 0

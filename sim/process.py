@@ -19,7 +19,6 @@ included).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 
@@ -31,7 +30,7 @@ from comms.mavlink_codec import CodecError
 from comms.messages import ActuatorCommand
 from comms.network import NetworkConfigError, NetworkOpenError, add_network_arguments
 from comms.presence import Presence
-from comms.runtime import MAV_STATE_ACTIVE, PHYSICS_DEADLINE_MS, ProcessBus, add_clock_arguments
+from comms.runtime import MAV_STATE_ACTIVE, PHYSICS_DEADLINE_MS, ProcessBus, add_clock_arguments, print_closing_report
 from comms.schedule import tick_of
 from comms.validation import MessageBounds
 from comms.wire import GCS_SYSID, PHYSICS_SYSID, HeartbeatMsg
@@ -112,7 +111,7 @@ def run(args: argparse.Namespace) -> dict:
                 pace.stepped(physics.time_s)
             node.heartbeat()
         wall_s = time.perf_counter() - started
-        return {
+        report = {
             "sim_time_s": physics.time_s,
             "wall_time_s": wall_s,
             "ticks": physics.tick,
@@ -126,6 +125,8 @@ def run(args: argparse.Namespace) -> dict:
             "unsendable_states": unsendable.report(),
             **({"realtime": pace.report()} if args.realtime else {}),
         }
+        print_closing_report(report)
+        return report
 
 
 class Unsendable:
@@ -174,7 +175,7 @@ def _all_stamped(pending, tick: int, dt_s: float, sysids) -> bool:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     try:
-        print(json.dumps(run(args)), flush=True)
+        run(args)
     except (FleetError, NetworkConfigError, NetworkOpenError) as exc:
         print(f"sim: error: {exc}", file=sys.stderr)
         return 2

@@ -530,3 +530,46 @@ def test_fleet_up_restarts_a_killed_usv_once_with_restart_killed_1_and_not_twice
     assert outages[0]["rejoined_sim_s"] is not None and outages[0]["rejoined_sim_s"] <= outages[1]["last_heard_sim_s"]
     assert outages[1]["rejoined_sim_s"] is None
     assert metrics["process_restarts"] == {"usv2": 1}
+
+
+# A sitecustomize for the fleet's processes: in the physics only, closing its bus first sleeps HANG_S.
+HANGING_CLOSE = '''
+import sys
+import time
+
+if sys.orig_argv[1:3] == ["-m", "sim"]:  # the physics (site runs before sys.argv names the module)
+    import comms.runtime
+
+    _close = comms.runtime.ProcessBus.close
+
+    def close(self):
+        time.sleep({hang_s})
+        _close(self)
+
+    comms.runtime.ProcessBus.close = close
+'''
+
+
+def test_a_physics_whose_close_hangs_still_delivers_its_counters(tmp_path, monkeypatch):
+    """Every process prints its closing report before its bus and Zenoh session close
+    (comms.runtime.print_closing_report): a physics whose close hangs for 60 s (a sitecustomize on
+    PYTHONPATH, in the physics only) still has its counters in metrics.json, the launcher stops it instead
+    of waiting out the hang, and the run is whole. (Printed after the close, as
+    before, the report never came within the launcher's 10 s: the counters were missing, as a CI run under
+    load once lost them with a close that hung.)"""
+    hook = tmp_path / "hook"
+    hook.mkdir()
+    (hook / "sitecustomize.py").write_text(HANGING_CLOSE.format(hang_s=60))
+    monkeypatch.setenv("PYTHONPATH", str(hook))
+    out = tmp_path / "run"
+    launcher = launch(out, "--duration", "1")
+    try:
+        _, stderr = launcher.communicate(timeout=START_UP_S)
+    finally:
+        kill_if_running(launcher)
+    assert launcher.returncode == 0, stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["status"]["processes"]["physics"].startswith("reported"), metrics["status"]
+    assert metrics["verdict"] == "ok" and metrics["status"]["complete"]
+    assert metrics["actuator_timeouts"] == {str(v.sysid): 0 for v in load_scenario(ROOT / CASE1).vehicles}
+    assert metrics["lockstep_deadline_misses"] is not None and metrics["physics_transport"] is not None

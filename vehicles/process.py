@@ -11,7 +11,6 @@ of the previous tick, the leader setpoint when one is due, the fence.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from collections.abc import Callable
@@ -21,7 +20,8 @@ from pymavlink.dialects.v20 import common as mavlink2
 from comms import keys
 from comms.cli import OneLineParser
 from comms.network import NetworkConfigError, NetworkOpenError, add_network_arguments
-from comms.runtime import MAV_AUTOPILOT_GENERIC, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL, ProcessBus, add_clock_arguments
+from comms.runtime import (MAV_AUTOPILOT_GENERIC, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL, ProcessBus, add_clock_arguments,
+                           print_closing_report)
 from comms.mission_protocol import FenceReceiver
 from comms.schedule import every_ticks
 from comms.validation import MessageBounds
@@ -160,12 +160,12 @@ def run(args: argparse.Namespace) -> int:
                 proc.bus.publish(radio_key, RadioStatusMsg(me.sysid, lost, free_pct))
                 radio_due_s = t + radio_period_s - 0.5 * period
             _show_mode(proc, node)
-    report = {"vehicle": name, "lockstep_input_misses": misses, "lockstep_absences": inbox.presence.report(),
-              **timing.summary(), "transport": proc.bus.totals(),
-              "signing": proc.signing_report(), **physics.report(), **parameters.report()}
-    if links is not None:
-        report["links"] = links.report()
-    print(json.dumps(report), flush=True)
+        report = {"vehicle": name, "lockstep_input_misses": misses, "lockstep_absences": inbox.presence.report(),
+                  **timing.summary(), "transport": proc.bus.totals(),
+                  "signing": proc.signing_report(), **physics.report(), **parameters.report()}
+        if links is not None:
+            report["links"] = links.report()
+        print_closing_report(report)
     return 0
 
 
