@@ -209,8 +209,12 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
                 now = time.monotonic()
                 if now >= next_check_s:  # the children, at most every CHILD_CHECK_S: not once per wake-up
                     next_check_s = now + CHILD_CHECK_S
+                    # one look at each child for the whole check: a vehicle killed between two looks was taken
+                    # for one that ended on its own, before its outage was recorded, and ended the run
+                    looked = [(c.process, c.process.poll()) for c in children]
+                    ended = {id(process) for process, code in looked if code is not None}
                     for c in restartable:
-                        if c.process.poll() is not None and c.process.returncode < 0 and not outages.recorded(c.process):
+                        if id(c.process) in ended and c.process.returncode < 0 and not outages.recorded(c.process):
                             newest_state_s = (collator.newest_state_tick * scenario.time.control_period_s
                                               if collator.newest_state_tick >= 0 else None)
                             outages.ended(c.name, c.process, sysids[c.name], now, started, newest_state_s)
@@ -218,8 +222,8 @@ def _run_fleet(scenario_path: Path, options: RunOptions, duration_s: float | Non
                         if restarts.due(c.name, now):
                             c.process = logs.start(c.name, c.argv, child_env)
                     _tell_if_viewer_ended(viewers, logs, told)
-                    if grace_deadline is None and any(c.process.poll() is not None and not outages.recorded(c.process)
-                                                      for c in children):
+                    if grace_deadline is None and any(code is not None and not outages.recorded(process)
+                                                      for process, code in looked):
                         grace_deadline = now + GRACE_S  # a child has ended: what is in flight may still arrive
                         if physics.process.returncode not in (None, 0):
                             grace_deadline += scenario.failsafe.physics_timeout_s  # time for the vehicles to notice
