@@ -233,13 +233,18 @@ class SeriesPanel:
     fleet: bool = False
 
 
+def _is_large(arrays: Mapping[str, np.ndarray]) -> bool:
+    """More vehicles than STACKED_VEHICLES_MAX: drawn by kind, not vehicle by vehicle."""
+    return len(arrays["vehicle_ids"]) > STACKED_VEHICLES_MAX
+
+
 def series_panels(runs: Mapping[str, Mapping[str, np.ndarray]]) -> list[SeriesPanel]:
     """The subplots of every time-series figure: one per vehicle, or past STACKED_VEHICLES_MAX vehicles one
     per kind and the SHOWN_WORST vehicles of the largest final formation error (in any of ``runs``; a
     vehicle with none, NaN, counts as the worst), worst first."""
     first = next(iter(runs.values()))
     ids = [str(v) for v in first["vehicle_ids"]]
-    if len(ids) <= STACKED_VEHICLES_MAX:
+    if not _is_large(first):
         return [SeriesPanel((v,), ids[v]) for v in range(len(ids))]
     kinds = [str(k) for k in first["vehicle_kinds"]]
     panels = []
@@ -350,10 +355,6 @@ def _xy_extent(runs: Iterable[dict[str, np.ndarray]], pad: float = 0.06) -> tupl
     lo, hi = xy.min(axis=0), xy.max(axis=0)
     margin = pad * max(float((hi - lo).max()), 1.0)
     return lo[0] - margin, hi[0] + margin, lo[1] - margin, hi[1] + margin
-
-
-def _is_large(arrays: Mapping[str, np.ndarray]) -> bool:
-    return len(arrays["vehicle_ids"]) > STACKED_VEHICLES_MAX
 
 
 def _path_colors(arrays: Mapping[str, np.ndarray]) -> list[str]:
